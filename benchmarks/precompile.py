@@ -15,7 +15,7 @@ import os
 import time
 
 import warp_scsg as ws
-from warp_scsg.kernels.rk4 import _load_module, _wp
+from warp_scsg.kernels.rk4 import DEFAULT_LANES, _load_module, _wp
 from warp_scsg.simulate import get_model, kernel_spec
 
 
@@ -30,9 +30,10 @@ def main() -> None:
     wp = _wp()
     spec = kernel_spec(get_model(ws.load_params(a.params)))
     for prec in a.precision:
-        t = time.perf_counter()
-        out = wp.compile_aot_module(_load_module(spec, prec), arch=a.arch)
-        print(f"{prec}: {time.perf_counter() - t:.1f} s -> {out[0]}")
+        for lanes in sorted({1, DEFAULT_LANES["cuda"]}):
+            t = time.perf_counter()
+            out = wp.compile_aot_module(_load_module(spec, prec, lanes), arch=a.arch)
+            print(f"{prec}, lanes={lanes}: {time.perf_counter() - t:.1f} s -> {out[0]}")
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ The generator takes a plain description (:class:`KernelSpec`) built by
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass
 
 __all__ = ["KernelSpec", "generate_source", "TRIG_LAYOUT", "INPUT_NAMES"]
@@ -89,6 +90,165 @@ def _lit(x: float) -> str:
     return f"REAL({float(x)!r})"
 
 
+#: one group of excitation angles: ("stage", s) -> 6 entries (sin/cos of harmonics 1..3),
+#: ("channel", c) -> 2 entries, ("drum", h) -> 2 entries of pick-passing harmonic h + 1
+Group = tuple[str, int]
+
+
+def excitation_groups(spec: KernelSpec) -> list[Group]:
+    """Every excitation group, in trig-vector order."""
+    return (
+        [("stage", s) for s in range(4)]
+        + [("channel", c) for c in range(11)]
+        + [("drum", h) for h in range(spec.drum_harmonics)]
+    )
+
+
+def group_entries(spec: KernelSpec, g: Group) -> list[int]:
+    """Trig-vector indices (:data:`TRIG_LAYOUT`) that group ``g`` fills."""
+    kind, j = g
+    if kind == "stage":
+        return list(range(6 * j, 6 * j + 6))
+    base = TRIG_LAYOUT[kind] + 2 * j
+    return [base, base + 1]
+
+
+def excitation_lines(
+    spec: KernelSpec, groups: list[Group], slot: Callable[[int], int]
+) -> list[str]:
+    """Body lines filling ``tr[slot(g)]`` for every trig entry g of ``groups``.
+
+    Phases are formed in fp64 and reduced modulo one turn before the fp32 sin/cos, so
+    that the angle keeps its precision however long the run.
+    """
+    L = ["    two_pi = wp.float64(6.283185307179586)"]
+    a = L.append
+    for kind, j in groups:
+        if kind == "stage":
+            freq = spec.stage_freq_per_rpm[j]
+        elif kind == "channel":
+            freq = spec.channel_freq_per_rpm[j]
+        else:  # harmonic j + 1 of the pick-passing angle P * phi_drum (channel 10 = carrier 4)
+            freq = spec.channel_freq_per_rpm[10] * spec.n_picks * (j + 1)
+        a(f"    x = rpm0 * wp.float64({freq!r}) * t")
+        a("    x = x - wp.floor(x)")
+        a("    th = REAL(two_pi * x)")
+        idx = group_entries(spec, (kind, j))
+        if kind == "stage":
+            a("    s1 = wp.sin(th)")
+            a("    c1 = wp.cos(th)")
+            a("    s2 = REAL(2.0) * s1 * c1")
+            a("    c2 = c1 * c1 - s1 * s1")
+            a("    s3 = s2 * c1 + c2 * s1")
+            a("    c3 = c2 * c1 - s2 * s1")
+            for q, name in enumerate(("s1", "c1", "s2", "c2", "s3", "c3")):
+                a(f"    tr[{slot(idx[q])}] = {name}")
+        else:
+            a(f"    tr[{slot(idx[0])}] = wp.sin(th)")
+            a(f"    tr[{slot(idx[1])}] = wp.cos(th)")
+    return L
+
+
+def element_lines(spec: KernelSpec, e_i: int, trig: Callable[[int], str]) -> list[str]:
+    """Lines that set ``F`` [N] (and for a mesh ``d`` [m]) of element ``e_i``.
+
+    Reads the locals ``w{dof}``/``v{dof}`` (deflection coordinates and rates), ``bs``,
+    ``oms{stage}``, ``omc{channel}`` and the per-instance input arrays; ``trig(g)`` is the
+    expression of trig entry g.
+    """
+    L: list[str] = []
+    a = L.append
+    dofs, coef = spec.el_dofs[e_i], spec.el_coef[e_i]
+    m = spec.el_mesh[e_i]
+    pairs = [(d, cf) for d, cf in zip(dofs, coef, strict=True) if d != spec.ro_u]
+    wsum = " + ".join(f"{_lit(cf)} * w{d}" for d, cf in pairs) or "REAL(0.0)"
+    vsum = " + ".join(f"{_lit(cf)} * v{d}" for d, cf in pairs) or "REAL(0.0)"
+    if m < 0:
+        kk = f"bs * {_lit(spec.el_k[e_i])}" if spec.el_bearing[e_i] else _lit(spec.el_k[e_i])
+        off = f" + pin[{spec.el_pin[e_i]}, i_pin]" if spec.el_pin[e_i] >= 0 else ""
+        a(f"    F = {kk} * ({wsum}{off}) + {_lit(spec.el_c[e_i])} * ({vsum})")
+        return L
+    s = spec.mesh_stage[m]
+    b = 6 * s
+    ks = spec.mesh_ksin[m]
+    kc = spec.mesh_kcos[m]
+    tr = [trig(b + q) for q in range(6)]
+    a(f"    # mesh {m}")
+    a(
+        f"    kvar = {_lit(ks[0])} * {tr[0]} + {_lit(kc[0])} * {tr[1]} + {_lit(ks[1])} * {tr[2]}"
+        f" + {_lit(kc[1])} * {tr[3]} + {_lit(ks[2])} * {tr[4]} + {_lit(kc[2])} * {tr[5]}"
+    )
+    a(
+        f"    k = k_scale[{m}, i_k_scale] * ({_lit(spec.mesh_kmean[m])} + kh_scale[{m}, i_kh_scale] * kvar)"
+    )
+    for j in range(3):
+        a(f"    es{j} = e_sin[{3 * m + j}, i_e_sin]")
+    for j in range(3):
+        a(f"    ec{j} = e_cos[{3 * m + j}, i_e_cos]")
+    for j in range(2):
+        a(f"    rs{j} = r_sin[{2 * m + j}, i_r_sin]")
+    for j in range(2):
+        a(f"    rc{j} = r_cos[{2 * m + j}, i_r_cos]")
+    ch0, ch1 = spec.mesh_channels[m]
+    base = TRIG_LAYOUT["channel"]
+    sa0, ca0 = trig(base + 2 * ch0), trig(base + 2 * ch0 + 1)
+    sa1, ca1 = trig(base + 2 * ch1), trig(base + 2 * ch1 + 1)
+    a(
+        f"    e = e0[{m}, i_e0] + es0 * {tr[0]} + ec0 * {tr[1]} + es1 * {tr[2]} + ec1 * {tr[3]}"
+        f" + es2 * {tr[4]} + ec2 * {tr[5]} + rs0 * {sa0} + rc0 * {ca0} + rs1 * {sa1} + rc1 * {ca1}"
+    )
+    a(
+        f"    de = oms{s} * ((es0 * {tr[1]} - ec0 * {tr[0]}) + REAL(2.0) * (es1 * {tr[3]} - ec1 * {tr[2]})"
+        f" + REAL(3.0) * (es2 * {tr[5]} - ec2 * {tr[4]}))"
+        f" + omc{ch0} * (rs0 * {ca0} - rc0 * {sa0}) + omc{ch1} * (rs1 * {ca1} - rc1 * {sa1})"
+    )
+    a(f"    d = {wsum} + e")
+    a(f"    dd = {vsum} + de")
+    a(f"    F = k * d + {_lit(spec.el_c[e_i])} * dd")
+    return L
+
+
+def electrical_lines(spec: KernelSpec) -> list[str]:
+    """Lines from ``ids iqs idr iqr`` [A] and ``omega`` [rad/s] to ``te`` [N m] and the
+    right-hand sides ``r0..r3`` of eq. 6 (B di/dt = r)."""
+    we = spec.omega_e
+    return [
+        f"    te = {_lit(spec.pole_pairs * spec.L_m)} * (iqs * idr - ids * iqr)",
+        f"    wsl = {_lit(spec.omega_e)} - {_lit(spec.pole_pairs)} * omega",
+        "    uq = vscale[0, i_vscale] * " + _lit(spec.u_q),
+        f"    r0 = -({_lit(spec.R_s)} * ids - {_lit(we * spec.L_s)} * iqs - {_lit(we * spec.L_m)} * iqr)",
+        f"    r1 = uq - ({_lit(we * spec.L_s)} * ids + {_lit(spec.R_s)} * iqs + {_lit(we * spec.L_m)} * idr)",
+        f"    r2 = -(-wsl * {_lit(spec.L_m)} * iqs + {_lit(spec.R_r)} * idr - wsl * {_lit(spec.L_r)} * iqr)",
+        f"    r3 = -(wsl * {_lit(spec.L_m)} * ids + wsl * {_lit(spec.L_r)} * idr + {_lit(spec.R_r)} * iqr)",
+    ]
+
+
+def current_rate_expr(spec: KernelSpec, row: int) -> str:
+    """d/dt of current ``row`` (0..3: i_ds, i_qs, i_dr, i_qr) [A/s] = B^-1 r."""
+    bi = spec.B_inv[row]
+    return f"{_lit(bi[0])} * r0 + {_lit(bi[1])} * r1 + {_lit(bi[2])} * r2 + {_lit(bi[3])} * r3"
+
+
+def drum_torque_line(spec: KernelSpec, trig: Callable[[int], str]) -> str:
+    """The line setting ``td``, the drum torque [N m] of eq. 22's Fourier series."""
+    base = TRIG_LAYOUT["drum"]
+    terms = " + ".join(
+        f"drum_a[{h}, i_drum_a] * {trig(base + 2 * h + 1)} + drum_b[{h}, i_drum_b] * {trig(base + 2 * h)}"
+        for h in range(spec.drum_harmonics)
+    )
+    return f"    td = drum_mean[0, i_drum_mean] * (REAL(1.0) + {terms})"
+
+
+def accel_expr(spec: KernelSpec, d: int, terms: list[str]) -> str:
+    """Acceleration of DOF ``d`` from its element-force terms (and T_e, T_drum)."""
+    expr = " - ".join(["REAL(0.0)"] + terms)
+    if d == spec.ro_u:
+        expr += f" + te * {_lit(1.0 / spec.r_ro)}"
+    if d == spec.c4_u:
+        expr += f" - td * {_lit(1.0 / spec.r_c4)}"
+    return f"({expr}) * {_lit(spec.inv_mass[d])}"
+
+
 def generate_source(spec: KernelSpec, precision: str) -> str:
     """Python/Warp source text of the kernel module for ``spec``."""
     if precision not in ("fp32", "fp64"):
@@ -117,36 +277,7 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
     a("def excitation_angles(t: wp.float64, rpm0: wp.float64) -> VecT:")
     a('    """sin/cos of every excitation angle at time t [s] for motor speed rpm0 [rpm]."""')
     a("    tr = VecT()")
-    a("    two_pi = wp.float64(6.283185307179586)")
-    for s in range(4):
-        a(f"    x = rpm0 * wp.float64({spec.stage_freq_per_rpm[s]!r}) * t")
-        a("    x = x - wp.floor(x)")
-        a("    th = REAL(two_pi * x)")
-        a("    s1 = wp.sin(th)")
-        a("    c1 = wp.cos(th)")
-        a("    s2 = REAL(2.0) * s1 * c1")
-        a("    c2 = c1 * c1 - s1 * s1")
-        a("    s3 = s2 * c1 + c2 * s1")
-        a("    c3 = c2 * c1 - s2 * s1")
-        base = 6 * s
-        for ell, (sn, cn) in enumerate((("s1", "c1"), ("s2", "c2"), ("s3", "c3"))):
-            a(f"    tr[{base + 2 * ell}] = {sn}")
-            a(f"    tr[{base + 2 * ell + 1}] = {cn}")
-    for c in range(11):
-        a(f"    x = rpm0 * wp.float64({spec.channel_freq_per_rpm[c]!r}) * t")
-        a("    x = x - wp.floor(x)")
-        a("    th = REAL(two_pi * x)")
-        a(f"    tr[{24 + 2 * c}] = wp.sin(th)")
-        a(f"    tr[{25 + 2 * c}] = wp.cos(th)")
-    # drum: harmonic h of the pick-passing angle P * phi_drum (channel 10 = carrier 4)
-    for h in range(spec.drum_harmonics):
-        a(
-            f"    x = rpm0 * wp.float64({spec.channel_freq_per_rpm[10] * spec.n_picks * (h + 1)!r}) * t"
-        )
-        a("    x = x - wp.floor(x)")
-        a("    th = REAL(two_pi * x)")
-        a(f"    tr[{46 + 2 * h}] = wp.sin(th)")
-        a(f"    tr[{47 + 2 * h}] = wp.cos(th)")
+    L.extend(excitation_lines(spec, excitation_groups(spec), lambda g: g))
     a("    return tr")
     a("")
     a("")
@@ -180,63 +311,11 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
     a("    fm = Vec22()")
     a("    dmax = REAL(0.0)")
     for e_i, (dofs, coef) in enumerate(zip(spec.el_dofs, spec.el_coef, strict=True)):
+        L.extend(element_lines(spec, e_i, lambda g: f"tr[{g}]"))
         m = spec.el_mesh[e_i]
-        wsum = " + ".join(
-            f"{_lit(cf)} * w{d}" for d, cf in zip(dofs, coef, strict=True) if d != spec.ro_u
-        )
-        vsum = " + ".join(
-            f"{_lit(cf)} * v{d}" for d, cf in zip(dofs, coef, strict=True) if d != spec.ro_u
-        )
-        wsum = wsum or "REAL(0.0)"
-        vsum = vsum or "REAL(0.0)"
         if m >= 0:
-            s = spec.mesh_stage[m]
-            b = 6 * s
-            ks = spec.mesh_ksin[m]
-            kc = spec.mesh_kcos[m]
-            a(f"    # mesh {m}")
-            a(
-                f"    kvar = {_lit(ks[0])} * tr[{b}] + {_lit(kc[0])} * tr[{b + 1}] + {_lit(ks[1])} * tr[{b + 2}]"
-                f" + {_lit(kc[1])} * tr[{b + 3}] + {_lit(ks[2])} * tr[{b + 4}] + {_lit(kc[2])} * tr[{b + 5}]"
-            )
-            a(
-                f"    k = k_scale[{m}, i_k_scale] * ({_lit(spec.mesh_kmean[m])} + kh_scale[{m}, i_kh_scale] * kvar)"
-            )
-            es = [f"e_sin[{3 * m + j}, i_e_sin]" for j in range(3)]
-            ec = [f"e_cos[{3 * m + j}, i_e_cos]" for j in range(3)]
-            ch0, ch1 = spec.mesh_channels[m]
-            rs = [f"r_sin[{2 * m + j}, i_r_sin]" for j in range(2)]
-            rc = [f"r_cos[{2 * m + j}, i_r_cos]" for j in range(2)]
-            a(f"    es0 = {es[0]}")
-            a(f"    es1 = {es[1]}")
-            a(f"    es2 = {es[2]}")
-            a(f"    ec0 = {ec[0]}")
-            a(f"    ec1 = {ec[1]}")
-            a(f"    ec2 = {ec[2]}")
-            a(f"    rs0 = {rs[0]}")
-            a(f"    rs1 = {rs[1]}")
-            a(f"    rc0 = {rc[0]}")
-            a(f"    rc1 = {rc[1]}")
-            sa0, ca0 = f"tr[{24 + 2 * ch0}]", f"tr[{25 + 2 * ch0}]"
-            sa1, ca1 = f"tr[{24 + 2 * ch1}]", f"tr[{25 + 2 * ch1}]"
-            a(
-                f"    e = e0[{m}, i_e0] + es0 * tr[{b}] + ec0 * tr[{b + 1}] + es1 * tr[{b + 2}] + ec1 * tr[{b + 3}]"
-                f" + es2 * tr[{b + 4}] + ec2 * tr[{b + 5}] + rs0 * {sa0} + rc0 * {ca0} + rs1 * {sa1} + rc1 * {ca1}"
-            )
-            a(
-                f"    de = oms{s} * ((es0 * tr[{b + 1}] - ec0 * tr[{b}]) + REAL(2.0) * (es1 * tr[{b + 3}] - ec1 * tr[{b + 2}])"
-                f" + REAL(3.0) * (es2 * tr[{b + 5}] - ec2 * tr[{b + 4}]))"
-                f" + omc{ch0} * (rs0 * {ca0} - rc0 * {sa0}) + omc{ch1} * (rs1 * {ca1} - rc1 * {sa1})"
-            )
-            a(f"    d = {wsum} + e")
-            a(f"    dd = {vsum} + de")
-            a(f"    F = k * d + {_lit(spec.el_c[e_i])} * dd")
             a(f"    fm[{m}] = F")
             a("    dmax = wp.max(dmax, wp.abs(d))")
-        else:
-            kk = f"bs * {_lit(spec.el_k[e_i])}" if spec.el_bearing[e_i] else _lit(spec.el_k[e_i])
-            off = f" + pin[{spec.el_pin[e_i]}, i_pin]" if spec.el_pin[e_i] >= 0 else ""
-            a(f"    F = {kk} * ({wsum}{off}) + {_lit(spec.el_c[e_i])} * ({vsum})")
         a(f"    F{e_i} = F")
         for d, cf in zip(dofs, coef, strict=True):
             force_terms.setdefault(d, []).append(f"{_lit(cf)} * F{e_i}")
@@ -247,38 +326,13 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
     a(f"    idr = y[{n_st - 2}] + h * kprev[{n_st - 2}]")
     a(f"    iqr = y[{n_st - 1}] + h * kprev[{n_st - 1}]")
     a(f"    omega = om0 + y[{n_st - 5}] + h * kprev[{n_st - 5}]")
-    a(f"    te = {_lit(spec.pole_pairs * spec.L_m)} * (iqs * idr - ids * iqr)")
-    a(f"    wsl = {_lit(spec.omega_e)} - {_lit(spec.pole_pairs)} * omega")
-    a("    uq = vscale[0, i_vscale] * " + _lit(spec.u_q))
-    we = spec.omega_e
-    a(
-        f"    r0 = -({_lit(spec.R_s)} * ids - {_lit(we * spec.L_s)} * iqs - {_lit(we * spec.L_m)} * iqr)"
-    )
-    a(
-        f"    r1 = uq - ({_lit(we * spec.L_s)} * ids + {_lit(spec.R_s)} * iqs + {_lit(we * spec.L_m)} * idr)"
-    )
-    a(
-        f"    r2 = -(-wsl * {_lit(spec.L_m)} * iqs + {_lit(spec.R_r)} * idr - wsl * {_lit(spec.L_r)} * iqr)"
-    )
-    a(
-        f"    r3 = -(wsl * {_lit(spec.L_m)} * ids + wsl * {_lit(spec.L_r)} * idr + {_lit(spec.R_r)} * iqr)"
-    )
+    L.extend(electrical_lines(spec))
     # drum torque
-    terms = " + ".join(
-        f"drum_a[{h}, i_drum_a] * tr[{47 + 2 * h}] + drum_b[{h}, i_drum_b] * tr[{46 + 2 * h}]"
-        for h in range(spec.drum_harmonics)
-    )
-    a(f"    td = drum_mean[0, i_drum_mean] * (REAL(1.0) + {terms})")
+    a(drum_torque_line(spec, lambda g: f"tr[{g}]"))
     # generalized forces and accelerations
     a("    dy = VecS()")
     for d in range(len(spec.inv_mass)):
-        terms_d = force_terms.get(d, [])
-        expr = " - ".join(["REAL(0.0)"] + terms_d)
-        if d == spec.ro_u:
-            expr += f" + te * {_lit(1.0 / spec.r_ro)}"
-        if d == spec.c4_u:
-            expr += f" - td * {_lit(1.0 / spec.r_c4)}"
-        a(f"    a{d} = ({expr}) * {_lit(spec.inv_mass[d])}")
+        a(f"    a{d} = {accel_expr(spec, d, force_terms.get(d, []))}")
     for d, j in state_of.items():
         a(f"    dy[{j}] = v{d}")
         ph = spec.phi[d]
@@ -288,10 +342,7 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
             a(f"    dy[{nw + j}] = a{d}")
     a(f"    dy[{n_st - 5}] = a{spec.ro_u} * {_lit(1.0 / spec.r_ro)}")
     for row in range(4):
-        bi = spec.B_inv[row]
-        a(
-            f"    dy[{n_st - 4 + row}] = {_lit(bi[0])} * r0 + {_lit(bi[1])} * r1 + {_lit(bi[2])} * r2 + {_lit(bi[3])} * r3"
-        )
+        a(f"    dy[{n_st - 4 + row}] = {current_rate_expr(spec, row)}")
     a("    return dy, fm, te, td, dmax")
     a("")
     a("")
@@ -338,24 +389,21 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
     a("    rdt = REAL(dt)")
     a("    st = wp.int32(0)")
     a("    fstep = wp.int64(-1)")
-    a("    t = wp.float64(step_begin) * dt")
-    a("    tr = excitation_angles(t, rpm0)")
     args = ", ".join(p_.split(":")[0] for p_ in params.split(", "))
     a("    k = VecS()")
     a("    acc = VecS()")
     a("    for step in range(step_begin, step_end):")
     a("        t = wp.float64(step) * dt")
     a("        # classical RK4 in its low-storage form (A is sub-diagonal: a_s,s-1 = c_s);")
-    a("        # one call site of the right-hand side keeps the compiled code small")
+    a("        # one call site of the right-hand side keeps the compiled code small. No vector")
+    a("        # is assigned inside a branch: Warp merges such a value with a select after the")
+    a("        # branch, which keeps a second copy alive across the loop (ptxas: 4152 -> 1912 B")
+    a("        # of stack for acc and tr alone)")
     a("        for rk in range(n_stages):")
     a("            cs = rk_c[rk]")
-    a("            if rk == 1 or rk == 3:")
-    a("                tr = excitation_angles(t + wp.float64(cs) * dt, rpm0)")
+    a("            tr = excitation_angles(t + wp.float64(cs) * dt, rpm0)")
     a(f"            k, fm, te, td, dmax = rhs(y, k, cs * rdt, tr, i, {args})")
-    a("            if rk == 0:")
-    a("                acc = rk_b[0] * k")
-    a("            else:")
-    a("                acc = acc + rk_b[rk] * k")
+    a("            acc = wp.where(rk == 0, rk_b[0] * k, acc + rk_b[rk] * k)")
     a("            if rk == 0:")
     a("                ysum = REAL(0.0)")
     a(f"                for j in range({n_st}):")

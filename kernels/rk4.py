@@ -20,10 +20,17 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import INPUT_NAMES, KernelSpec, generate_source
+from .codegen_lanes import WARP_SIZE, generate_lane_source
 
-__all__ = ["BatchedRK4", "KernelRun", "resolve_device", "kernel_source_dir"]
+__all__ = ["BatchedRK4", "KernelRun", "resolve_device", "kernel_source_dir", "DEFAULT_LANES"]
 
 _MODULES: dict[tuple[str, str], object] = {}
+
+#: threads per instance where the caller does not say: on a GPU the 4-lane layout
+#: (benchmarks/results/layouts_*: 1.69e8 instance-steps/s against 1.28e8 for one thread
+#: per instance on an H100 at N = 3e5); on the CPU one thread per instance (the lane
+#: layout runs there as cooperative fibers, ~30x slower)
+DEFAULT_LANES = {"cuda": 4, "cpu": 1}
 
 #: classical RK4 tableau, low-storage form: stage s evaluates at y + c_s dt k_(s-1)
 #: (valid because its A matrix is sub-diagonal with a_(s,s-1) = c_s), weights b_s
@@ -66,13 +73,28 @@ def kernel_source_dir() -> Path:
     return p
 
 
-def _load_module(spec: KernelSpec, precision: str):
-    key = (spec.digest(), precision)
+def module_name(
+    spec: KernelSpec, precision: str, lanes: int = 1, max_registers: int | None = None
+) -> str:
+    """Python module name of a generated kernel (Warp's cache folders start ``wp_<name>``)."""
+    if lanes == 1:
+        return f"scsg_rk4_{precision}_{spec.digest()}"
+    regs = f"r{max_registers}" if max_registers else ""
+    return f"scsg_rk4_l{lanes}{regs}_{precision}_{spec.digest()}"
+
+
+def _load_module(
+    spec: KernelSpec, precision: str, lanes: int = 1, max_registers: int | None = None
+):
+    key = (spec.digest(), precision, lanes, max_registers)
     if key in _MODULES:
         return _MODULES[key]
     _wp()
-    src = generate_source(spec, precision)
-    name = f"scsg_rk4_{precision}_{spec.digest()}"
+    name = module_name(spec, precision, lanes, max_registers)
+    if lanes == 1:
+        src = generate_source(spec, precision)
+    else:
+        src = generate_lane_source(spec, precision, lanes, max_registers)
     path = kernel_source_dir() / f"{name}.py"
     if not path.exists() or path.read_text() != src:
         tmp = path.with_suffix(f".tmp{os.getpid()}")
@@ -125,18 +147,59 @@ def device_free_bytes(device: str) -> int | None:
 
 
 class BatchedRK4:
-    """The fused RK4 kernel for one model spec, precision and device."""
+    """The fused RK4 kernel for one model spec, precision, device and thread layout.
 
-    def __init__(self, spec: KernelSpec, precision: str = "fp32", device: str = "auto"):
+    ``lanes``: threads per instance (None: :data:`DEFAULT_LANES` of the device). 1 is
+    one thread per instance (:mod:`codegen`);
+    2..8 split each instance's state and forces over that many warps of a block
+    (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
+    compute the same model; on the CPU the lane layout runs as cooperative fibers
+    (``warp.config.enable_cpu_blocks``) and is there for testing.
+    """
+
+    def __init__(
+        self,
+        spec: KernelSpec,
+        precision: str = "fp32",
+        device: str = "auto",
+        lanes: int | None = None,
+        max_registers: int | None = None,
+    ):
+        device = resolve_device(device)
+        if lanes is None:
+            lanes = DEFAULT_LANES["cuda" if device.startswith("cuda") else "cpu"]
+        if not isinstance(lanes, int) or not 1 <= lanes <= 8:
+            raise ValueError(f"lanes must be an integer 1..8, got {lanes!r}")
         self.spec = spec
         self.precision = precision
-        self.device = resolve_device(device)
+        self.lanes = lanes
+        self.device = device
         self.wp = _wp()
         t0 = time.perf_counter()
-        self.module = _load_module(spec, precision)
-        self.wp.load_module(self.module, device=self.device)
+        self.max_registers = max_registers
+        self.module = _load_module(spec, precision, lanes, max_registers)
+        with self._cpu_blocks():
+            self.wp.load_module(self.module, device=self.device)
         self.compile_seconds = time.perf_counter() - t0
         self.real = np.float32 if precision == "fp32" else np.float64
+
+    def _cpu_blocks(self) -> _CpuBlocks:
+        return _CpuBlocks(self.lanes > 1 and self.device == "cpu")
+
+    def _launch(self, n: int, inputs: list) -> None:
+        wp = self.wp
+        if self.lanes == 1:
+            wp.launch(self.module.integrate, dim=n, inputs=inputs, device=self.device)
+            return
+        # the lane kernel: 32 instances per block, one warp per lane
+        with self._cpu_blocks():
+            wp.launch_tiled(
+                self.module.integrate,
+                dim=[-(-n // WARP_SIZE)],
+                inputs=[*inputs, n],
+                block_dim=WARP_SIZE * self.lanes,
+                device=self.device,
+            )
 
     def run(
         self,
@@ -215,10 +278,9 @@ class BatchedRK4:
         step = 0
         while step < n_steps:
             end = min(step + chunk_steps, n_steps)
-            wp.launch(
-                self.module.integrate,
-                dim=n,
-                inputs=[
+            self._launch(
+                n,
+                [
                     state,
                     *args_in,
                     float(dt),
@@ -239,7 +301,6 @@ class BatchedRK4:
                     int(hist_every),
                     d_hist,
                 ],
-                device=dev,
             )
             wp.synchronize_device(dev)
             step = end
@@ -260,6 +321,25 @@ class BatchedRK4:
             compile_seconds=self.compile_seconds,
             run_seconds=run_seconds,
         )
+
+
+class _CpuBlocks:
+    """Context: Warp's cooperative CPU blocks on, for a lane kernel on the CPU."""
+
+    def __init__(self, on: bool):
+        self.on = on
+
+    def __enter__(self) -> None:
+        import warp as wp
+
+        self.prev = wp.config.enable_cpu_blocks
+        if self.on:
+            wp.config.enable_cpu_blocks = True
+
+    def __exit__(self, *exc: object) -> None:
+        import warp as wp
+
+        wp.config.enable_cpu_blocks = self.prev
 
 
 def _wdt(dtype):

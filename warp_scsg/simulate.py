@@ -233,6 +233,7 @@ def simulate(
     start: str = "equilibrium",
     cpu_workers: int | None = 1,
     chunk_steps: int = 20000,
+    lanes: int | None = None,
 ) -> SimulationResult:
     """Run every instance of ``inputs`` and return window statistics (docs/contracts.md).
 
@@ -240,7 +241,8 @@ def simulate(
     to its start-up transient. ``device``: "auto", "cpu", "cuda:N" or "numpy" (fp64
     reference). ``cpu_workers``: processes for the Warp CPU path (None: one per usable core;
     worker processes are spawned, so a calling script needs an ``if __name__ ==
-    "__main__":`` guard; the study runner and the CLI use every core).
+    "__main__":`` guard; the study runner and the CLI use every core). ``lanes``: threads
+    per instance of the Warp kernel (None: 4 on a GPU, 1 on the CPU; docs/gpu.md).
     """
     sim = params.simulation
     duration = sim.duration if duration is None else float(duration)
@@ -298,7 +300,7 @@ def simulate(
     dev = resolve_device(device)
     meta["device"] = dev
     workers = cpu_workers if cpu_workers is not None else _usable_cores()
-    if dev == "cpu" and workers > 1 and n > 1 and not hidx.size:
+    if dev == "cpu" and workers > 1 and n > 1 and not hidx.size and lanes in (None, 1):
         from ._shard import run_sharded
 
         return run_sharded(
@@ -314,7 +316,8 @@ def simulate(
             meta=meta,
         )
     spec = kernel_spec(model)
-    integ = BatchedRK4(spec, precision, dev)
+    integ = BatchedRK4(spec, precision, dev, lanes=lanes)
+    meta["lanes"] = integ.lanes
     slots = np.full(n, -1, dtype=np.int32)
     slots[hidx] = np.arange(hidx.size)
     every = history.every if history else 0

@@ -1,0 +1,145 @@
+"""Thread layouts of the fused RK4 kernel, side by side on one card.
+
+For each layout (``lanes`` threads per instance, optional register cap) this checks
+the statistics against the one-thread kernel on the same random instances, then
+times instance-steps per second at several N. One call on the GPU machine:
+
+    python -m benchmarks.layouts --out "$OUT" --variants 1 4 8 8:128 4:168
+
+``1`` is the one-thread kernel; ``L:R`` is L lanes with at most R registers per thread.
+Precompile here first (no GPU needed) with ``--precompile`` and carry ``.wpcache``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.throughput import _pool, _wp, environment, slug, warp_rate
+
+#: statistics compared between layouts (relative to their scale over the pool)
+_STATS = ("acc_mesh", "acc_scalar", "acc_lsc", "state")
+
+
+def _variant(text: str) -> tuple[int, int | None]:
+    lanes, _, regs = text.partition(":")
+    return int(lanes), (int(regs) if regs else None)
+
+
+def _label(lanes: int, regs: int | None) -> str:
+    return f"lanes={lanes}" + (f",maxreg={regs}" if regs else "")
+
+
+def agreement(base: Any, other: Any) -> dict[str, float]:
+    """max |other - base| / max |base| per accumulator (finite entries)."""
+    out = {}
+    for name in _STATS:
+        x = getattr(base, name).astype(float)
+        y = getattr(other, name).astype(float)
+        fin = np.isfinite(x) & np.isfinite(y)
+        scale = np.abs(x[fin]).max() if fin.any() else 1.0
+        out[name] = float(np.abs(x - y)[fin].max() / max(scale, 1e-300)) if fin.any() else 0.0
+    out["status_equal"] = bool(np.array_equal(base.status, other.status))
+    out["cycles_equal"] = bool(np.array_equal(base.acc_cycle, other.acc_cycle))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", default=["1", "4", "8"])
+    ap.add_argument("--sizes", default="10000,100000,300000")
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--out", default="")
+    ap.add_argument("--target-seconds", type=float, default=1.0)
+    ap.add_argument("--check-n", type=int, default=512)
+    ap.add_argument("--check-steps", type=int, default=3000)
+    ap.add_argument("--precompile", action="store_true", help="only build the sm_90 binaries")
+    a = ap.parse_args()
+
+    import warp_scsg as ws
+    from warp_scsg.kernels.rk4 import BatchedRK4, _load_module
+    from warp_scsg.simulate import get_model, kernel_spec
+
+    wp = _wp()
+    params = ws.load_params()
+    model = get_model(params)
+    spec = kernel_spec(model)
+    variants = [_variant(v) for v in a.variants]
+    if a.precompile:
+        for lanes, regs in variants:
+            t = time.perf_counter()
+            wp.compile_aot_module(_load_module(spec, "fp32", lanes, regs), arch=90)
+            print(f"{_label(lanes, regs)}: {time.perf_counter() - t:.1f} s")
+        return
+    dt = params.simulation.dt
+    div = params.simulation.divergence_deflection
+    res: dict[str, Any] = {
+        "issue": 7,
+        "what": "thread layouts of the fused RK4 kernel (fp32, full model, statistics on)",
+        "date": _dt.datetime.now(_dt.UTC).isoformat(),
+        "environment": environment(True, a.device),
+        "dt": dt,
+        "variants": [],
+    }
+    ki, y0, _ = _pool(model, params)
+    sizes = [int(float(s)) for s in a.sizes.split(",")]
+    # the same random instances for the agreement check
+    ck = {k: np.ascontiguousarray(v[:, : a.check_n]) for k, v in ki.items()}
+    cy = np.ascontiguousarray(y0[:, : a.check_n])
+    base_run = None
+    for lanes, regs in variants:
+        row: dict[str, Any] = {"lanes": lanes, "max_registers": regs}
+        t0 = time.perf_counter()
+        integ = BatchedRK4(spec, "fp32", a.device, lanes=lanes, max_registers=regs)
+        row["load_s"] = time.perf_counter() - t0
+        props = dict(wp.get_cuda_kernel_properties(integ.module.integrate, a.device))
+        row["kernel_properties"] = props
+        run = integ.run(
+            ck,
+            cy,
+            dt=dt,
+            n_steps=a.check_steps,
+            window_step=a.check_steps // 3,
+            divergence=div,
+            chunk_steps=a.check_steps,
+        )
+        if base_run is None:
+            base_run = run
+        row["agreement_vs_first"] = agreement(base_run, run)
+        row["rates"] = []
+        for n in sizes:
+            r = warp_rate(integ, ki, y0, n, dt=dt, divergence=div, target_s=a.target_seconds)
+            row["rates"].append(r)
+            print(
+                f"{_label(lanes, regs):22s} N={n:>8d} {r['instance_steps_per_s']:.3e} inst-steps/s",
+                flush=True,
+            )
+        res["variants"].append(row)
+        del integ
+    print()
+    print(f"{'layout':22s} {'regs':>5s} {'local B':>8s} " + " ".join(f"{n:>10d}" for n in sizes))
+    for row in res["variants"]:
+        p = row["kernel_properties"]
+        rates = " ".join(f"{r['instance_steps_per_s']:10.3e}" for r in row["rates"])
+        print(
+            f"{_label(row['lanes'], row['max_registers']):22s} {p.get('register_count', '?'):>5} "
+            f"{p.get('local_memory_size', '?'):>8} {rates}"
+        )
+        print("   agreement vs first:", row["agreement_vs_first"])
+    if a.out:
+        name = res["environment"].get("nvidia_smi", {}).get("name") or "gpu"
+        path = Path(a.out) / f"layouts_{slug(str(name))}_{_dt.date.today().isoformat()}.json"
+        os.makedirs(a.out, exist_ok=True)
+        path.write_text(json.dumps(res, indent=1, default=str))
+        print("wrote", path)
+
+
+if __name__ == "__main__":
+    main()

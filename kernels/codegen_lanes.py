@@ -1,0 +1,569 @@
+"""Generate the Warp source of the *lane-split* fused RK4 kernel.
+
+Why a second layout: one thread per instance must hold the RK4 state, its stage
+derivative and the accumulator (3 x 141 values) plus the right-hand side's
+temporaries, far over the 255 registers a CUDA thread may have. The compiler spills
+the rest to local memory, and on the H100 that traffic kept DRAM 63 % busy while the
+SMs idled (``benchmarks/results/throughput_*``: ncu, 87 GB of local loads in 20 steps
+of 262,144 instances). Here ``lanes`` threads share one instance: each owns the state
+entries of a contiguous group of DOFs (its *partition*) and the force elements whose
+highest DOF is in it. One RK stage is then two exchanges through shared memory:
+
+1. every lane publishes its stage state (``T1``, one column per thread); each computes
+   the forces of its elements, reading other lanes' coordinates from ``T1``;
+2. every lane publishes its element forces (``T2``); each forms the accelerations of
+   its own DOFs, reading other lanes' forces from ``T2``.
+
+The lanes of an instance are in different warps (lane = warp index in the block,
+instance = 32 per block), so each ``if lane == L`` branch is uniform within a warp: no
+divergence, and every warp runs the same loop and reaches every barrier. The
+arithmetic is the one of :mod:`codegen` (same element, electrical and drum lines); only
+where values live changes. An instance that fails stops advancing but keeps taking
+part in the exchanges, since a barrier needs every thread of the block.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .codegen import (
+    INPUT_NAMES,
+    TRIG_LAYOUT,
+    KernelSpec,
+    _lit,
+    accel_expr,
+    current_rate_expr,
+    drum_torque_line,
+    electrical_lines,
+    element_lines,
+    excitation_groups,
+    excitation_lines,
+    group_entries,
+)
+
+__all__ = ["LanePartition", "partition", "generate_lane_source", "WARP_SIZE"]
+
+WARP_SIZE = 32
+
+# rough work of each piece [FLOP], to balance the lanes
+_COST_MESH = 70.0
+_COST_ELEMENT = 10.0
+_COST_ENTRY = 10.0
+_COST_ELECTRICAL = 60.0
+
+
+@dataclass(frozen=True)
+class LanePartition:
+    """Which lane owns which DOF, state entry and element."""
+
+    lanes: int
+    dof_lane: tuple[int, ...]  #: (69,) lane of each DOF
+    rows: tuple[tuple[int, ...], ...]  #: state rows (0..140) of each lane, in local order
+    elements: tuple[tuple[int, ...], ...]  #: element indices of each lane, in local order
+    lane_e: int  #: lane of the rotor: speed deviation, currents, T_e
+    lane_c4: int  #: lane of carrier 4: the drum torque
+
+    @property
+    def n_entries(self) -> int:
+        return max(len(r) for r in self.rows)
+
+    @property
+    def n_forces(self) -> int:
+        return max(len(e) for e in self.elements)
+
+    def local_row(self, row: int) -> tuple[int, int]:
+        """(lane, local index) of state row ``row``."""
+        for ln, rows in enumerate(self.rows):
+            if row in rows:
+                return ln, rows.index(row)
+        raise KeyError(row)
+
+    def local_element(self, e: int) -> tuple[int, int]:
+        for ln, els in enumerate(self.elements):
+            if e in els:
+                return ln, els.index(e)
+        raise KeyError(e)
+
+
+def partition(spec: KernelSpec, lanes: int) -> LanePartition:
+    """Split the DOFs into ``lanes`` contiguous groups of about equal work.
+
+    An element belongs to the lane of its highest DOF (for a planetary mesh: the planet,
+    so that a stage's meshes spread over the lanes with their planets); a DOF carries the
+    work of its two state entries and of the elements it owns; the rotor also carries the
+    motor.
+    """
+    if lanes < 1 or WARP_SIZE * lanes > 1024:
+        raise ValueError(f"lanes must be 1..32, got {lanes}")
+    n_dof = len(spec.inv_mass)
+    if lanes > n_dof:
+        raise ValueError(f"lanes ({lanes}) exceeds the number of DOFs ({n_dof})")
+    first = [max(d for d in dofs) for dofs in spec.el_dofs]
+    cost = [2.0 * _COST_ENTRY] * n_dof
+    cost[spec.ro_u] = 5 * _COST_ENTRY + _COST_ELECTRICAL
+    for e, d in enumerate(first):
+        cost[d] += _COST_MESH if spec.el_mesh[e] >= 0 else _COST_ELEMENT
+    total = sum(cost)
+    dof_lane = []
+    run = 0.0
+    for d in range(n_dof):
+        # a DOF goes to the lane whose share of the total work its midpoint falls in
+        ln = min(int((run + 0.5 * cost[d]) / total * lanes), lanes - 1)
+        dof_lane.append(ln)
+        run += cost[d]
+    # every lane must own something
+    for ln in range(lanes):
+        if ln not in dof_lane:
+            raise ValueError(f"lane {ln} would own no DOF; use fewer lanes")
+    nw = len(spec.w_dofs)
+    n_st = spec.n_state
+    rows: list[list[int]] = [[] for _ in range(lanes)]
+    for j, d in enumerate(spec.w_dofs):
+        rows[dof_lane[d]].append(j)
+    for j, d in enumerate(spec.w_dofs):
+        rows[dof_lane[d]].append(nw + j)
+    lane_e = dof_lane[spec.ro_u]
+    rows[lane_e].extend(range(n_st - 5, n_st))
+    elements: list[list[int]] = [[] for _ in range(lanes)]
+    for e, d in enumerate(first):
+        elements[dof_lane[d]].append(e)
+    return LanePartition(
+        lanes=lanes,
+        dof_lane=tuple(dof_lane),
+        rows=tuple(tuple(r) for r in rows),
+        elements=tuple(tuple(e) for e in elements),
+        lane_e=lane_e,
+        lane_c4=dof_lane[spec.c4_u],
+    )
+
+
+def _lane_groups(spec: KernelSpec, part: LanePartition, ln: int) -> list:
+    """Excitation groups lane ``ln`` needs, in trig-vector order."""
+    need: set[int] = set()
+    for e in part.elements[ln]:
+        m = spec.el_mesh[e]
+        if m < 0:
+            continue
+        need.update(range(6 * spec.mesh_stage[m], 6 * spec.mesh_stage[m] + 6))
+        for c in spec.mesh_channels[m]:
+            base = TRIG_LAYOUT["channel"] + 2 * c
+            need.update((base, base + 1))
+    if ln == part.lane_c4:
+        base = TRIG_LAYOUT["drum"]
+        need.update(range(base, base + 2 * spec.drum_harmonics))
+    return [g for g in excitation_groups(spec) if set(group_entries(spec, g)) & need]
+
+
+def _lane_dispatch(lanes: int, name: str, sig: str, ret: str, call: str, default: str) -> list[str]:
+    """A function that runs lane ``lane``'s variant of ``name``.
+
+    Each branch *returns*: a value assigned inside a run-time branch and merged after it
+    would keep one copy per branch alive across the time loop (Warp merges with selects),
+    which is what spilled the first version of this kernel to local memory.
+    """
+    L = ["@wp.func", f"def {name}(lane: int, {sig}) -> {ret}:"]
+    for ln in range(lanes):
+        L.append(f"    if lane == {ln}:")
+        L.append(f"        return {name}_{ln}({call})")
+    L.append(f"    return {default}")
+    L += ["", ""]
+    return L
+
+
+def generate_lane_source(
+    spec: KernelSpec, precision: str, lanes: int = 4, max_registers: int | None = None
+) -> str:
+    """Python/Warp source text of the lane-split kernel module for ``spec``.
+
+    ``max_registers`` caps the registers per thread (CUDA), trading spills for more
+    resident blocks; None leaves it to the compiler (up to 255).
+    """
+    if precision not in ("fp32", "fp64"):
+        raise ValueError(f"precision must be 'fp32' or 'fp64', got {precision!r}")
+    part = partition(spec, lanes)
+    real = "wp.float32" if precision == "fp32" else "wp.float64"
+    n_st = spec.n_state
+    nw = len(spec.w_dofs)
+    block = WARP_SIZE * lanes
+    P1 = part.n_entries
+    FE = part.n_forces
+    # rows of the force exchange after the element forces
+    R_DMAX, R_YSUM, R_TE, R_TD, R_DC = FE, FE + 1, FE + 2, FE + 3, FE + 4
+    P2 = FE + 8
+    state_of = {d: j for j, d in enumerate(spec.w_dofs)}
+    groups = [_lane_groups(spec, part, ln) for ln in range(lanes)]
+    slots = []
+    for ln in range(lanes):
+        entries = [x for g in groups[ln] for x in group_entries(spec, g)]
+        slots.append({g: q for q, g in enumerate(entries)})
+    n_trig = max(max(len(s) for s in slots), 1)
+    ro = spec.ro_u
+
+    def col(ln: int) -> str:
+        return "slot" if ln == 0 else f"slot + {WARP_SIZE * ln}"
+
+    def state_expr(row: int, me: int, own: str = "ys") -> str:
+        """Stage value of state row ``row`` as seen by lane ``me``."""
+        ln, q = part.local_row(row)
+        return f"{own}[{q}]" if ln == me else f"T1[{q}, {col(ln)}]"
+
+    def force_expr(e: int, me: int) -> str:
+        ln, q = part.local_element(e)
+        return f"fvec[{q}]" if ln == me else f"T2[{q}, {col(ln)}]"
+
+    def td_expr(me: int) -> str:
+        return f"fvec[{R_TD}]" if me == part.lane_c4 else f"T2[{R_TD}, {col(part.lane_c4)}]"
+
+    def te_expr(me: int) -> str:
+        return f"fvec[{R_TE}]" if me == part.lane_e else f"T2[{R_TE}, {col(part.lane_e)}]"
+
+    L: list[str] = []
+    a = L.append
+    a('"""Generated by warp_scsg.kernels.codegen_lanes; do not edit."""')
+    a("import warp as wp")
+    a("")
+    a("# forward only: no adjoint is ever launched, and it would double the compile time")
+    opts = f'"enable_backward": False, "block_dim": {block}'
+    if max_registers:
+        opts += f', "cuda_max_registers": {int(max_registers)}'
+    a(f"wp.set_module_options({{{opts}}})")
+    a("")
+    a(f"REAL = {real}")
+    a(f"BLOCK = {block}")
+    a(f"# lane state partition (P = {P1}), force exchange rows (F = {P2}), trig entries")
+    a(f"VecP = wp.types.vector(length={P1}, dtype=REAL)")
+    a(f"VecF = wp.types.vector(length={P2}, dtype=REAL)")
+    a(f"VecT = wp.types.vector(length={n_trig}, dtype=REAL)")
+    a("")
+    a("")
+    params = ", ".join(
+        f"{name}: wp.array2d(dtype={'wp.float64' if name == 'omega0' else 'REAL'})"
+        for name in INPUT_NAMES
+    )
+    args = ", ".join(INPUT_NAMES)
+    t1_type = f"wp.tile(dtype=REAL, shape=({P1}, BLOCK))"
+    t2_type = f"wp.tile(dtype=REAL, shape=({P2}, BLOCK))"
+    two_pi = 6.283185307179586
+    rpm_per_omega = 60.0 / two_pi
+    incident: dict[int, list[tuple[int, float]]] = {}
+    for e, (dofs, coef) in enumerate(zip(spec.el_dofs, spec.el_coef, strict=True)):
+        for d, cf in zip(dofs, coef, strict=True):
+            incident.setdefault(d, []).append((e, cf))
+    for ln in range(lanes):
+        # ---- state rows of this lane
+        a("@wp.func")
+        a(f"def load_state_{ln}(state: wp.array2d(dtype=REAL), i: int) -> VecP:")
+        vals = [f"state[{r}, i]" for r in part.rows[ln]]
+        vals += ["REAL(0.0)"] * (P1 - len(vals))
+        a(f"    return VecP({', '.join(vals)})")
+        a("")
+        a("")
+        # ---- excitation angles this lane needs
+        a("@wp.func")
+        a(f"def excitation_{ln}(t: wp.float64, rpm0: wp.float64) -> VecT:")
+        a(f'    """sin/cos of the excitation angles lane {ln} needs at time t [s]."""')
+        a("    tr = VecT()")
+        if groups[ln]:
+            L.extend(excitation_lines(spec, groups[ln], lambda g, s=slots[ln]: s[g]))
+        a("    return tr")
+        a("")
+        a("")
+        # ---- phase 1 of a stage: element forces of this lane
+        a("@wp.func")
+        a(
+            f"def forces_{ln}(ys: VecP, T1: {t1_type}, slot: int, tr: VecT, om0: REAL, i: int, {params}) -> VecF:"
+        )
+        a(
+            f'    """Lane {ln}: forces [N] of its elements, then max |mesh deflection| [m], the sum of'
+            ' its state, T_e and T_drum [N m] and the current rates [A/s] (zero where not its own)."""'
+        )
+        for arr in INPUT_NAMES:
+            a(f"    i_{arr} = i % {arr}.shape[1]")
+        els = part.elements[ln]
+        need_dofs = sorted({d for e in els for d in spec.el_dofs[e] if d != ro})
+        for d in need_dofs:
+            j = state_of[d]
+            a(f"    w{d} = {state_expr(j, ln)}")
+            a(f"    v{d} = {state_expr(nw + j, ln)}")
+        a("    bs = bearing_scale[0, i_bearing_scale]")
+        stages = sorted({spec.mesh_stage[spec.el_mesh[e]] for e in els if spec.el_mesh[e] >= 0})
+        chans = sorted(
+            {c for e in els if spec.el_mesh[e] >= 0 for c in spec.mesh_channels[spec.el_mesh[e]]}
+        )
+        for st_ in stages:
+            a(f"    oms{st_} = om0 * {_lit(two_pi * spec.stage_freq_per_rpm[st_] * rpm_per_omega)}")
+        for c in chans:
+            a(f"    omc{c} = om0 * {_lit(two_pi * spec.channel_freq_per_rpm[c] * rpm_per_omega)}")
+        a("    dmax = REAL(0.0)")
+        for e in els:
+            L.extend(element_lines(spec, e, lambda g, sl=slots[ln]: f"tr[{sl[g]}]"))
+            a(f"    F{e} = F")
+            if spec.el_mesh[e] >= 0:
+                a("    dmax = wp.max(dmax, wp.abs(d))")
+        te_v = td_v = "REAL(0.0)"
+        dcs = ["REAL(0.0)"] * 4
+        if ln == part.lane_e:
+            for name, row in (("ids", n_st - 4), ("iqs", n_st - 3), ("idr", n_st - 2)):
+                a(f"    {name} = {state_expr(row, ln)}")
+            a(f"    iqr = {state_expr(n_st - 1, ln)}")
+            a(f"    omega = om0 + {state_expr(n_st - 5, ln)}")
+            L.extend(electrical_lines(spec))
+            te_v = "te"
+            dcs = [current_rate_expr(spec, r) for r in range(4)]
+        if ln == part.lane_c4:
+            a(drum_torque_line(spec, lambda g, sl=slots[ln]: f"tr[{sl[g]}]"))
+            td_v = "td"
+        nrow = len(part.rows[ln])
+        a("    ysum = " + " + ".join(f"ys[{q}]" for q in range(nrow)))
+        vals = [f"F{e}" for e in els] + ["REAL(0.0)"] * (FE - len(els))
+        vals += ["dmax", "ysum", te_v, td_v, *dcs]
+        a(f"    return VecF({', '.join(vals)})")
+        a("")
+        a("")
+        # ---- phase 2: accelerations of this lane's DOFs -> its part of dy/dt
+        a("@wp.func")
+        a(f"def accelerations_{ln}(ys: VecP, fvec: VecF, T2: {t2_type}, slot: int) -> VecP:")
+        a(f'    """Lane {ln}: its entries of the state derivative."""')
+        own = [d for d in range(len(spec.inv_mass)) if part.dof_lane[d] == ln]
+        dofs_here = sorted(set(own) | {ro})
+        need_e = sorted({e for d in dofs_here for e, _ in incident.get(d, [])})
+        for e in need_e:
+            a(f"    F{e} = {force_expr(e, ln)}")
+        a(f"    te = {te_expr(ln)}")
+        if part.lane_c4 == ln:
+            a(f"    td = {td_expr(ln)}")
+        for d in dofs_here:
+            terms = [f"{_lit(cf)} * F{e}" for e, cf in incident.get(d, [])]
+            a(f"    a{d} = {accel_expr(spec, d, terms)}")
+        vals = []
+        for row in part.rows[ln]:
+            if row < nw:
+                vals.append(state_expr(nw + row, ln))
+            elif row < 2 * nw:
+                d = spec.w_dofs[row - nw]
+                ph = spec.phi[d]
+                vals.append(f"a{d} - {_lit(ph)} * a{ro}" if ph != 0.0 else f"a{d}")
+            elif row == n_st - 5:
+                vals.append(f"a{ro} * {_lit(1.0 / spec.r_ro)}")
+            else:
+                vals.append(f"fvec[{R_DC + row - (n_st - 4)}]")
+        vals += ["REAL(0.0)"] * (P1 - len(vals))
+        a(f"    return VecP({', '.join(vals)})")
+        a("")
+        a("")
+    L.extend(
+        _lane_dispatch(
+            lanes,
+            "load_state",
+            "state: wp.array2d(dtype=REAL), i: int",
+            "VecP",
+            "state, i",
+            "VecP()",
+        )
+    )
+    L.extend(
+        _lane_dispatch(
+            lanes, "excitation", "t: wp.float64, rpm0: wp.float64", "VecT", "t, rpm0", "VecT()"
+        )
+    )
+    L.extend(
+        _lane_dispatch(
+            lanes,
+            "forces",
+            f"ys: VecP, T1: {t1_type}, slot: int, tr: VecT, om0: REAL, i: int, {params}",
+            "VecF",
+            f"ys, T1, slot, tr, om0, i, {args}",
+            "VecF()",
+        )
+    )
+    L.extend(
+        _lane_dispatch(
+            lanes,
+            "accelerations",
+            f"ys: VecP, fvec: VecF, T2: {t2_type}, slot: int",
+            "VecP",
+            "ys, fvec, T2, slot",
+            "VecP()",
+        )
+    )
+    # ------------------------------------------------------------------ kernel
+    a("@wp.kernel")
+    a("def integrate(")
+    a("    # state, in and out: (141, n)")
+    a("    state: wp.array2d(dtype=REAL),")
+    a("    # per-instance inputs, (rows, n or 1)")
+    for p_ in params.split(", "):
+        a(f"    {p_},")
+    a("    # time control")
+    a("    dt: wp.float64,")
+    a("    n_stages: int,")
+    a("    rk_c: wp.array(dtype=REAL),")
+    a("    rk_b: wp.array(dtype=REAL),")
+    a("    step_begin: int,")
+    a("    step_end: int,")
+    a("    window_step: int,")
+    a("    divergence: REAL,")
+    a("    # statistics accumulators, in and out: (rows, n)")
+    a("    acc_mesh: wp.array2d(dtype=REAL),")
+    a("    acc_scalar: wp.array2d(dtype=wp.float64),")
+    a("    acc_lsc: wp.array2d(dtype=REAL),")
+    a("    acc_cycle: wp.array2d(dtype=wp.int64),")
+    a("    status: wp.array(dtype=wp.int32),")
+    a("    fail_step: wp.array(dtype=wp.int64),")
+    a("    # histories")
+    a("    hist_slot: wp.array(dtype=int),")
+    a("    hist_every: int,")
+    a("    hist: wp.array3d(dtype=REAL),")
+    a("    # number of instances (the grid is padded to whole blocks of 32)")
+    a("    n_inst: int,")
+    a("):")
+    a("    blk, tid = wp.tid()")
+    a(f"    lane = tid // {WARP_SIZE}")
+    a(f"    slot = tid - {WARP_SIZE} * lane")
+    a(f"    inst = blk * {WARP_SIZE} + slot")
+    a("    valid = inst < n_inst")
+    a("    i = wp.min(inst, n_inst - 1)")
+    a(f"    T1 = wp.tile_zeros(shape=({P1}, BLOCK), dtype=REAL, storage='shared')")
+    a(f"    T2 = wp.tile_zeros(shape=({P2}, BLOCK), dtype=REAL, storage='shared')")
+    a("    y = load_state(lane, state, i)")
+    a("    st0 = status[i]")
+    a("    st = st0")
+    a("    if not valid:")
+    a("        st = wp.int32(-1)  # padding thread: frozen, never written back")
+    a("    rpm0 = omega0[0, i % omega0.shape[1]] * wp.float64(9.549296585513721)")
+    a("    om0 = REAL(omega0[0, i % omega0.shape[1]])")
+    a("    hslot = hist_slot[i]")
+    a("    rdt = REAL(dt)")
+    a("    fstep = wp.int64(-1)")
+    a("    k = VecP()")
+    a("    acc = VecP()")
+    a("    for step in range(step_begin, step_end):")
+    a("        t = wp.float64(step) * dt")
+    a("        # classical RK4 in its low-storage form, as in the one-thread kernel; no vector")
+    a("        # is assigned inside a branch (see _lane_dispatch)")
+    a("        for rk in range(n_stages):")
+    a("            cs = rk_c[rk]")
+    a("            ys = y + (cs * rdt) * k")
+    a("            # exchange 1: stage coordinates")
+    a("            wp.tile_assign(T1, wp.tile(ys), offset=(0, 0))")
+    a("            tr = excitation(lane, t + wp.float64(cs) * dt, rpm0)")
+    a(f"            fvec = forces(lane, ys, T1, slot, tr, om0, i, {args})")
+    a("            # exchange 2: element forces and each lane's divergence measures")
+    a("            wp.tile_assign(T2, wp.tile(fvec), offset=(0, 0))")
+    a("            k = accelerations(lane, ys, fvec, T2, slot)")
+    a("            acc = wp.where(rk == 0, rk_b[0] * k, acc + rk_b[rk] * k)")
+    a("            if rk == 0 and st == 0:")
+    ysum = " + ".join(f"T2[{R_YSUM}, {col(ln)}]" for ln in range(lanes))
+    a(f"                ysum_all = {ysum}")
+    a(f"                dmax_all = T2[{R_DMAX}, slot]")
+    for ln in range(1, lanes):
+        a(f"                dmax_all = wp.max(dmax_all, T2[{R_DMAX}, {col(ln)}])")
+    a(f"                sd = {state_expr(n_st - 5, -1)}")
+    a("                if not wp.isfinite(ysum_all):")
+    a("                    st = wp.int32(1)")
+    a("                elif dmax_all > divergence or wp.abs(sd) > REAL(0.5) * om0:")
+    a("                    st = wp.int32(2)")
+    a("                if st == 0 and step >= window_step:")
+    ind2 = "                    "
+    lsc_lane = [(1 + s) % lanes for s in range(2)]
+    for ln in range(lanes):
+        a(f"{ind2}if lane == {ln}:")
+        B: list[str] = []
+        b = B.append
+        for e in part.elements[ln]:
+            m = spec.el_mesh[e]
+            if m < 0:
+                continue
+            q = part.local_element(e)[1]
+            b(f"F = fvec[{q}]")
+            b(f"acc_mesh[{m}, inst] = wp.max(acc_mesh[{m}, inst], F)")
+            b(f"acc_mesh[{22 + m}, inst] = acc_mesh[{22 + m}, inst] + F")
+            b(f"acc_mesh[{44 + m}, inst] = acc_mesh[{44 + m}, inst] + F * F")
+        if ln == part.lane_e:
+            b(f"ids = wp.float64({state_expr(n_st - 4, ln, 'y')})")
+            b(f"iqs = wp.float64({state_expr(n_st - 3, ln, 'y')})")
+            b(f"ted = wp.float64({te_expr(ln)})")
+            b("acc_scalar[0, inst] = acc_scalar[0, inst] + wp.float64(1.0)")
+            b(
+                "acc_scalar[1, inst] = acc_scalar[1, inst] + (ids * ids + iqs * iqs) / wp.float64(3.0)"
+            )
+            b("acc_scalar[2, inst] = acc_scalar[2, inst] + ted")
+            b("acc_scalar[3, inst] = acc_scalar[3, inst] + ted * ted")
+            b("acc_scalar[4, inst] = wp.min(acc_scalar[4, inst], ted)")
+            b("acc_scalar[5, inst] = wp.max(acc_scalar[5, inst], ted)")
+            b(
+                f"acc_scalar[6, inst] = acc_scalar[6, inst] + wp.float64(om0 + {state_expr(n_st - 5, ln, 'y')})"
+            )
+            b(f"acc_scalar[7, inst] = acc_scalar[7, inst] + wp.float64({td_expr(ln)})")
+        for s in range(2):
+            if lsc_lane[s] != ln:
+                continue
+            fms = [force_expr(spec.el_mesh.index(6 + s * 8 + q), ln) for q in range(8)]
+            b(f"fr = rpm0 * wp.float64({spec.stage_freq_per_rpm[2 + s]!r})")
+            b("cyc = wp.int64(wp.floor(fr * t))")
+            b(f"if cyc != acc_cycle[{s}, inst]:")
+            b(
+                f"    if acc_cycle[{s}, inst] >= wp.int64(0) and acc_cycle[{2 + s}, inst] != wp.int64(0):"
+            )
+            for ty in range(2):
+                base = s * 8 + ty * 4
+                b("        tot = REAL(0.0)")
+                for pn in range(4):
+                    b(f"        tot = tot + acc_lsc[{base + pn}, inst]")
+                b("        hm = REAL(0.0)")
+                for pn in range(4):
+                    b(f"        h = REAL(4.0) * acc_lsc[{base + pn}, inst] / tot")
+                    b("        hm = wp.max(hm, h)")
+                    b(
+                        f"        acc_lsc[{24 + base + pn}, inst] = acc_lsc[{24 + base + pn}, inst] + h"
+                    )
+                q2 = 16 + s * 2 + ty
+                q3 = 20 + s * 2 + ty
+                b(f"        acc_lsc[{q2}, inst] = wp.max(acc_lsc[{q2}, inst], hm)")
+                b(f"        acc_lsc[{q3}, inst] = acc_lsc[{q3}, inst] + hm")
+            b(f"        acc_cycle[{4 + s}, inst] = acc_cycle[{4 + s}, inst] + wp.int64(1)")
+            b(f"    if acc_cycle[{s}, inst] >= wp.int64(0):")
+            b(f"        acc_cycle[{2 + s}, inst] = wp.int64(1)")
+            b(f"    acc_cycle[{s}, inst] = cyc")
+            for q in range(8):
+                b(f"    acc_lsc[{s * 8 + q}, inst] = {fms[q]}")
+            b("else:")
+            for q in range(8):
+                b(f"    acc_lsc[{s * 8 + q}, inst] = wp.max(acc_lsc[{s * 8 + q}, inst], {fms[q]})")
+        if not B:
+            b("pass")
+        L.extend(ind2 + "    " + x for x in B)
+    a("                if st == 0 and hslot >= 0 and hist_every > 0:")
+    a("                    if step % hist_every == 0:")
+    a("                        r = step // hist_every")
+    a("                        if r < hist.shape[1]:")
+    ind3 = "                            "
+    for ln in range(lanes):
+        a(f"{ind3}if lane == {ln}:")
+        B = []
+        b = B.append
+        for q, row in enumerate(part.rows[ln]):
+            b(f"hist[hslot, r, {row}] = y[{q}]")
+        for e in part.elements[ln]:
+            m = spec.el_mesh[e]
+            if m >= 0:
+                b(f"hist[hslot, r, {n_st + m}] = fvec[{part.local_element(e)[1]}]")
+        if ln == part.lane_e:
+            b(f"hist[hslot, r, {n_st + 22}] = fvec[{R_TE}]")
+        if ln == part.lane_c4:
+            b(f"hist[hslot, r, {n_st + 23}] = fvec[{R_TD}]")
+        L.extend(ind3 + "    " + x for x in B)
+    a("        # a failed instance stays at the start of the step it failed in")
+    a("        y = wp.where(st == 0, y + rdt * acc, y)")
+    a("        if st > 0 and st0 == 0 and fstep < wp.int64(0):")
+    a("            fstep = wp.int64(step)")
+    a("    if valid:")
+    a("        if lane == 0 and st0 == 0 and st > 0:")
+    a("            status[inst] = st")
+    a("            fail_step[inst] = fstep")
+    for ln in range(lanes):
+        a(f"        if lane == {ln}:")
+        for q, row in enumerate(part.rows[ln]):
+            a(f"            state[{row}, inst] = y[{q}]")
+    a("")
+    return "\n".join(L) + "\n"

@@ -1,0 +1,116 @@
+"""The lane-split kernel (the GPU default) against the one-thread kernel, on the CPU.
+
+On the CPU the lanes of a block run as Warp's cooperative fibers, so the exchanges
+through shared memory and the barriers are exercised as on the GPU.
+"""
+
+import numpy as np
+import pytest
+
+import warp_scsg as ws
+from benchmarks.jax_peer import varied_inputs
+from warp_scsg.kernels.codegen_lanes import generate_lane_source, partition
+from warp_scsg.simulate import kernel_spec
+
+# 37 instances: one full block of 32 and a padded one
+N = 37
+KW = dict(duration=0.008, dt=1e-5, window_start=0.002)
+HIST = ws.HistoryRequest(instances=(0, 33), every=13)
+
+
+@pytest.fixture(scope="module")
+def inputs(params):
+    d = varied_inputs(params, N, seed=11).to_dict()
+    # instance 5 gets a huge STE swing and diverges part-way (as in test_kernel)
+    d["ste_harmonic_amplitude"][5] = 9e-4
+    return ws.InstanceInputs.from_dict(d)
+
+
+def _run(params, inputs, precision, lanes):
+    return ws.simulate(
+        params, inputs, device="cpu", precision=precision, lanes=lanes, history=HIST, **KW
+    )
+
+
+@pytest.fixture(scope="module")
+def fp64_pair(params, inputs):
+    return _run(params, inputs, "fp64", 1), _run(params, inputs, "fp64", 4)
+
+
+def test_partition_covers_everything_once(model):
+    spec = kernel_spec(model)
+    for lanes in (2, 4, 8):
+        p = partition(spec, lanes)
+        rows = sorted(r for rr in p.rows for r in rr)
+        assert rows == list(range(spec.n_state)), lanes
+        els = sorted(e for ee in p.elements for e in ee)
+        assert els == list(range(len(spec.el_dofs))), lanes
+        # the motor (speed deviation, 4 currents) lives with the rotor
+        assert set(range(spec.n_state - 5, spec.n_state)) <= set(p.rows[p.lane_e])
+        assert p.dof_lane[spec.ro_u] == p.lane_e
+        # every planetary mesh goes with its planet
+        for e, dofs in enumerate(spec.el_dofs):
+            assert p.local_element(e)[0] == p.dof_lane[max(dofs)]
+    with pytest.raises(ValueError, match="lanes"):
+        partition(spec, 0)
+    with pytest.raises(ValueError, match="precision"):
+        generate_lane_source(spec, "fp16", 4)
+
+
+def test_fp64_lanes_equal_one_thread(fp64_pair):
+    """Same model, same arithmetic up to the order of a few sums: fp64 agrees to 1e-10."""
+    one, four = fp64_pair
+    assert four.meta["lanes"] == 4 and one.meta["lanes"] == 1
+    ok = one.stats["status"] == 0
+    assert ok.sum() == N - 1 and one.stats["status"][5] == 2
+    for k, v in one.stats.items():
+        w = four.stats[k]
+        if v.dtype.kind in "iub":
+            assert np.array_equal(v, w), k
+        elif k in ("torque_em_std", "torque_em_ripple"):
+            # spreads of T_e (sqrt(E[T^2] - E[T]^2), max - min) are ~1e-4 of T_e: last-bit
+            # differences of T_e show up amplified; compare on the scale of the mean torque
+            scale = one.stats["torque_em_mean"][ok]
+            assert np.all(np.abs(w[ok] - v[ok]) < 1e-9 * scale), k
+        else:
+            np.testing.assert_allclose(w[ok], v[ok], rtol=1e-10, atol=1e-12, err_msg=k)
+    np.testing.assert_allclose(four.final_state[ok], one.final_state[ok], rtol=1e-9, atol=1e-13)
+    for k, v in one.histories.items():
+        np.testing.assert_allclose(four.histories[k], v, rtol=1e-9, atol=1e-12, err_msg=k)
+
+
+def test_failed_instance_is_frozen_where_it_failed(fp64_pair):
+    """The diverged instance stops at the start of its failing step in both layouts,
+    while its block-mates keep integrating."""
+    one, four = fp64_pair
+    assert four.stats["status"][5] == 2
+    assert four.stats["fail_step"][5] == one.stats["fail_step"][5] >= 0
+    np.testing.assert_allclose(four.final_state[5], one.final_state[5], rtol=1e-9, atol=1e-13)
+
+
+def test_fp32_lanes_within_integrator_tolerances(params, inputs, fp64_pair):
+    ref = fp64_pair[0].stats
+    s = _run(params, inputs, "fp32", 4).stats
+    ok = ref["status"] == 0
+    assert np.array_equal(s["status"], ref["status"])
+    for k in ("H_sp", "H_rp", "H_sp_mean", "H_rp_mean"):
+        assert np.max(np.abs(s[k][ok] - ref[k][ok])) < 0.005, k
+    assert np.max(np.abs(s["stator_current_rms"][ok] / ref["stator_current_rms"][ok] - 1)) < 2e-3
+    assert np.max(np.abs(s["mesh_force_max"][ok] / ref["mesh_force_max"][ok] - 1)) < 5e-3
+
+
+def test_lanes_resume_across_chunks(params, inputs, fp64_pair):
+    """Chunked launches (state and accumulators carried between them) change nothing."""
+    one = fp64_pair[1]
+    chunked = ws.simulate(
+        params,
+        inputs,
+        device="cpu",
+        precision="fp64",
+        lanes=4,
+        history=HIST,
+        chunk_steps=170,
+        **KW,
+    )
+    for k, v in one.stats.items():
+        assert np.array_equal(v, chunked.stats[k], equal_nan=True), k
