@@ -229,12 +229,46 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
     return "\n".join(out)
 
 
+def render_layouts(results: Path) -> str:
+    """Table of the newest ``layouts_*.json`` (thread layouts of the kernel), or ''."""
+    runs = [(p, _load(p)) for p in sorted(results.glob("layouts_*.json"))]
+    runs = [(p, r) for p, r in runs if r]
+    if not runs:
+        return ""
+    p, r = max(runs, key=lambda pr: _date(pr[1]))
+    rows = r.get("variants", [])
+    sizes = [int(x["n"]) for x in rows[0].get("rates", [])] if rows else []
+    out = [
+        f"Kernel thread layouts, {_card(r)}, {_date(r)[:10]} (`python -m benchmarks.layouts`;"
+        " statistics checked against the first layout on 512 random instances):",
+        "",
+        "| layout | registers | local B | " + " | ".join(f"N = {n:,}" for n in sizes) + " |",
+        "|---|---:|---:|" + "---:|" * len(sizes),
+    ]
+    for v in rows:
+        lab = "one thread per instance" if v["lanes"] == 1 else f"{v['lanes']} lanes"
+        if v.get("max_registers"):
+            lab += f", at most {v['max_registers']} registers"
+        kp = v.get("kernel_properties", {})
+        rates = " | ".join(_fmt(x["instance_steps_per_s"]) for x in v.get("rates", []))
+        out.append(
+            f"| {lab} | {kp.get('register_count', '-')} | {kp.get('local_memory_size', '-')}"
+            f" | {rates} |"
+        )
+    out += ["", f"Source: `benchmarks/results/{p.name}`"]
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description="README tables from benchmarks/results")
     ap.add_argument("--results", default="benchmarks/results")
     a = ap.parse_args(argv)
     got = latest(Path(a.results))
     print(render(got["gpu"], got["cpu"]))
+    lay = render_layouts(Path(a.results))
+    if lay:
+        print()
+        print(lay)
 
 
 if __name__ == "__main__":
