@@ -301,8 +301,10 @@ def kernel_op_counts(model: Any, precision: str = "fp32") -> dict[str, Any]:
     # scalars in fp64: current square (4), 7 sums, T^2, min, max, speed, cycle index (2 x 2)
     stats32 = 22 * 4 + 16
     stats64 = 4 + 7 + 1 + 2 + 1 + 4
-    per_step32 = 4 * rhs["fp32"] + 2 * exc["fp32"] + vec + stats32
-    per_step64 = 4 * rhs["fp64"] + 2 * exc["fp64"] + stats64
+    # the excitation angles are formed at every stage (one per RK4 stage since the
+    # kernels assign no vector inside a branch)
+    per_step32 = 4 * rhs["fp32"] + 4 * exc["fp32"] + vec + stats32
+    per_step64 = 4 * rhs["fp64"] + 4 * exc["fp64"] + stats64
     input_bytes_rhs = 4 * rhs["array_reads"] + 4  # omega0 is fp64
     # accumulators read and written every step of the window
     acc_bytes = 2 * (66 * 4 + 8 * 8 + 16 * 4) + 2 * 8
@@ -313,13 +315,13 @@ def kernel_op_counts(model: Any, precision: str = "fp32") -> dict[str, Any]:
         "rhs_ops": rhs,
         "excitation_ops": exc,
         "rhs_per_step": 4,
-        "excitation_calls_per_step": 2,
+        "excitation_calls_per_step": 4,
         "stage_inputs_formed_in_rhs": stage_inputs_in_rhs,
         "integrator_vector_flops_per_step": vec,
         "statistics_flops_per_step": {"fp32": stats32, "fp64": stats64},
         "fp32_flops_per_step": per_step32,
         "fp64_flops_per_step": per_step64,
-        "sin_cos_per_step": 4 * rhs["sin_cos"] + 2 * exc["sin_cos"],
+        "sin_cos_per_step": 4 * rhs["sin_cos"] + 4 * exc["sin_cos"],
         "flops_per_rhs_fp32": rhs["fp32"],
         "bytes_model": {
             "inputs_read_per_rhs": input_bytes_rhs,
@@ -331,7 +333,9 @@ def kernel_op_counts(model: Any, precision: str = "fp32") -> dict[str, Any]:
             "sides misses to DRAM. State and spilled locals are not counted (the state is "
             "loaded once per launch; local-memory traffic is what ncu's figures show)",
         },
-        "note": "source-level count: + - * / of the generated rhs and excitation_angles "
+        "note": "source-level count of the one-thread kernel (the model's arithmetic; the "
+        "4-lane kernel adds shared-memory exchanges and forms some stage angles in two lanes): "
+        "+ - * / of the generated rhs and excitation_angles "
         "(constants are folded by the compiler; accurate sinf is ~20-40 instructions each, "
         "not counted as FLOPs)",
     }
