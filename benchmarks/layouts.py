@@ -6,7 +6,8 @@ times instance-steps per second at several N. One call on the GPU machine:
 
     python -m benchmarks.layouts --out "$OUT" --variants 1 4 8 8:128 4:168
 
-``1`` is the one-thread kernel; ``L:R`` is L lanes with at most R registers per thread.
+``1`` is the one-thread kernel; ``L:R:flags`` is L lanes with at most R registers per
+thread (R may be empty) and flags (see ``_variant``), e.g. ``4::v`` or ``4:168:lpt``.
 Precompile here first (no GPU needed) with ``--precompile`` and carry ``.wpcache``.
 """
 
@@ -28,13 +29,30 @@ from benchmarks.throughput import _pool, _wp, environment, slug, warp_rate
 _STATS = ("acc_mesh", "acc_scalar", "acc_lsc", "state")
 
 
-def _variant(text: str) -> tuple[int, int | None]:
-    lanes, _, regs = text.partition(":")
-    return int(lanes), (int(regs) if regs else None)
+def _variant(text: str) -> dict[str, Any]:
+    """'L[:R[:flags]]': L lanes, at most R registers, flags 'v' (a lane keeps its own
+    stage and force vectors in registers) and 'lpt' (balanced, non-contiguous DOFs)."""
+    parts = text.split(":")
+    flags = set(parts[2].split("+")) if len(parts) > 2 and parts[2] else set()
+    unknown = flags - {"v", "lpt"}
+    if unknown:
+        raise SystemExit(f"unknown layout flags {sorted(unknown)} in {text!r}")
+    return {
+        "lanes": int(parts[0]),
+        "max_registers": int(parts[1]) if len(parts) > 1 and parts[1] else None,
+        "shared_own": "v" not in flags,
+        "balance": "lpt" if "lpt" in flags else "contiguous",
+    }
 
 
-def _label(lanes: int, regs: int | None) -> str:
-    return f"lanes={lanes}" + (f",maxreg={regs}" if regs else "")
+def _label(v: dict[str, Any]) -> str:
+    out = f"lanes={v['lanes']}"
+    if v["lanes"] > 1:
+        out += "" if v.get("shared_own", True) else ",own-in-regs"
+        out += "" if v.get("balance", "contiguous") == "contiguous" else f",{v['balance']}"
+    if v.get("max_registers"):
+        out += f",maxreg={v['max_registers']}"
+    return out
 
 
 def agreement(base: Any, other: Any) -> dict[str, float]:
@@ -73,10 +91,13 @@ def main() -> None:
     spec = kernel_spec(model)
     variants = [_variant(v) for v in a.variants]
     if a.precompile:
-        for lanes, regs in variants:
+        for v in variants:
             t = time.perf_counter()
-            wp.compile_aot_module(_load_module(spec, "fp32", lanes, regs), arch=90)
-            print(f"{_label(lanes, regs)}: {time.perf_counter() - t:.1f} s")
+            mod = _load_module(
+                spec, "fp32", v["lanes"], v["max_registers"], v["shared_own"], v["balance"]
+            )
+            wp.compile_aot_module(mod, arch=90)
+            print(f"{_label(v)}: {time.perf_counter() - t:.1f} s")
         return
     dt = params.simulation.dt
     div = params.simulation.divergence_deflection
@@ -94,10 +115,10 @@ def main() -> None:
     ck = {k: np.ascontiguousarray(v[:, : a.check_n]) for k, v in ki.items()}
     cy = np.ascontiguousarray(y0[:, : a.check_n])
     base_run = None
-    for lanes, regs in variants:
-        row: dict[str, Any] = {"lanes": lanes, "max_registers": regs}
+    for v in variants:
+        row: dict[str, Any] = dict(v)
         t0 = time.perf_counter()
-        integ = BatchedRK4(spec, "fp32", a.device, lanes=lanes, max_registers=regs)
+        integ = BatchedRK4(spec, "fp32", a.device, **v)
         row["load_s"] = time.perf_counter() - t0
         props = dict(wp.get_cuda_kernel_properties(integ.module.integrate, a.device))
         row["kernel_properties"] = props
@@ -118,18 +139,18 @@ def main() -> None:
             r = warp_rate(integ, ki, y0, n, dt=dt, divergence=div, target_s=a.target_seconds)
             row["rates"].append(r)
             print(
-                f"{_label(lanes, regs):22s} N={n:>8d} {r['instance_steps_per_s']:.3e} inst-steps/s",
+                f"{_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} inst-steps/s",
                 flush=True,
             )
         res["variants"].append(row)
         del integ
     print()
-    print(f"{'layout':22s} {'regs':>5s} {'local B':>8s} " + " ".join(f"{n:>10d}" for n in sizes))
+    print(f"{'layout':34s} {'regs':>5s} {'local B':>8s} " + " ".join(f"{n:>10d}" for n in sizes))
     for row in res["variants"]:
         p = row["kernel_properties"]
         rates = " ".join(f"{r['instance_steps_per_s']:10.3e}" for r in row["rates"])
         print(
-            f"{_label(row['lanes'], row['max_registers']):22s} {p.get('register_count', '?'):>5} "
+            f"{_label(row):34s} {p.get('register_count', '?'):>5} "
             f"{p.get('local_memory_size', '?'):>8} {rates}"
         )
         print("   agreement vs first:", row["agreement_vs_first"])

@@ -247,6 +247,11 @@ def render_layouts(results: Path) -> str:
     ]
     for v in rows:
         lab = "one thread per instance" if v["lanes"] == 1 else f"{v['lanes']} lanes"
+        # files before the shared_own option measured own vectors in registers
+        if v["lanes"] > 1 and not v.get("shared_own", False):
+            lab += ", own vectors in registers"
+        if v.get("balance", "contiguous") != "contiguous":
+            lab += f", {v['balance']} partition"
         if v.get("max_registers"):
             lab += f", at most {v['max_registers']} registers"
         kp = v.get("kernel_properties", {})

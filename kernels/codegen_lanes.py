@@ -85,8 +85,8 @@ class LanePartition:
         raise KeyError(e)
 
 
-def partition(spec: KernelSpec, lanes: int) -> LanePartition:
-    """Split the DOFs into ``lanes`` contiguous groups of about equal work.
+def partition(spec: KernelSpec, lanes: int, balance: str = "contiguous") -> LanePartition:
+    """Split the DOFs into ``lanes`` groups of about equal work and state size.
 
     An element belongs to the lane of its highest DOF (for a planetary mesh: the planet,
     so that a stage's meshes spread over the lanes with their planets); a DOF carries the
@@ -100,17 +100,36 @@ def partition(spec: KernelSpec, lanes: int) -> LanePartition:
         raise ValueError(f"lanes ({lanes}) exceeds the number of DOFs ({n_dof})")
     first = [max(d for d in dofs) for dofs in spec.el_dofs]
     cost = [2.0 * _COST_ENTRY] * n_dof
+    entries = [2] * n_dof
     cost[spec.ro_u] = 5 * _COST_ENTRY + _COST_ELECTRICAL
+    entries[spec.ro_u] = 5
     for e, d in enumerate(first):
         cost[d] += _COST_MESH if spec.el_mesh[e] >= 0 else _COST_ELEMENT
-    total = sum(cost)
-    dof_lane = []
-    run = 0.0
-    for d in range(n_dof):
-        # a DOF goes to the lane whose share of the total work its midpoint falls in
-        ln = min(int((run + 0.5 * cost[d]) / total * lanes), lanes - 1)
-        dof_lane.append(ln)
-        run += cost[d]
+    dof_lane = [0] * n_dof
+    if balance == "contiguous":
+        # contiguous groups: a DOF goes to the lane whose share of the total work its
+        # midpoint falls in (neighbouring DOFs, so most coordinates an element needs are
+        # its own lane's)
+        total = sum(cost)
+        run = 0.0
+        for d in range(n_dof):
+            dof_lane[d] = min(int((run + 0.5 * cost[d]) / total * lanes), lanes - 1)
+            run += cost[d]
+    elif balance == "lpt":
+        # longest-processing-time-first: the costliest DOF to the least loaded lane, with
+        # the state entries per lane capped (every lane's vectors are as long as the
+        # largest)
+        cap = -(-spec.n_state // lanes) + 2
+        load = [0.0] * lanes
+        n_entries = [0] * lanes
+        for d in sorted(range(n_dof), key=lambda d: (-cost[d], d)):
+            fits = [ln for ln in range(lanes) if n_entries[ln] + entries[d] <= cap]
+            ln = min(fits or range(lanes), key=lambda x: (load[x], x))
+            dof_lane[d] = ln
+            load[ln] += cost[d]
+            n_entries[ln] += entries[d]
+    else:
+        raise ValueError(f"balance must be 'contiguous' or 'lpt', got {balance!r}")
     # every lane must own something
     for ln in range(lanes):
         if ln not in dof_lane:
@@ -171,16 +190,24 @@ def _lane_dispatch(lanes: int, name: str, sig: str, ret: str, call: str, default
 
 
 def generate_lane_source(
-    spec: KernelSpec, precision: str, lanes: int = 4, max_registers: int | None = None
+    spec: KernelSpec,
+    precision: str,
+    lanes: int = 4,
+    max_registers: int | None = None,
+    shared_own: bool = True,
+    balance: str = "contiguous",
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
     ``max_registers`` caps the registers per thread (CUDA), trading spills for more
-    resident blocks; None leaves it to the compiler (up to 255).
+    resident blocks; None leaves it to the compiler (up to 255). ``shared_own``: a lane
+    reads its own stage coordinates and forces back from the shared tiles too, so that
+    neither the stage vector nor the force vector stays in registers after its exchange.
+    ``balance``: how :func:`partition` splits the DOFs.
     """
     if precision not in ("fp32", "fp64"):
         raise ValueError(f"precision must be 'fp32' or 'fp64', got {precision!r}")
-    part = partition(spec, lanes)
+    part = partition(spec, lanes, balance)
     real = "wp.float32" if precision == "fp32" else "wp.float64"
     n_st = spec.n_state
     nw = len(spec.w_dofs)
@@ -205,17 +232,23 @@ def generate_lane_source(
     def state_expr(row: int, me: int, own: str = "ys") -> str:
         """Stage value of state row ``row`` as seen by lane ``me``."""
         ln, q = part.local_row(row)
-        return f"{own}[{q}]" if ln == me else f"T1[{q}, {col(ln)}]"
+        if ln == me and not (shared_own and own == "ys"):
+            return f"{own}[{q}]"
+        return f"T1[{q}, {col(ln)}]"
 
     def force_expr(e: int, me: int) -> str:
         ln, q = part.local_element(e)
-        return f"fvec[{q}]" if ln == me else f"T2[{q}, {col(ln)}]"
+        return f"fvec[{q}]" if ln == me and not shared_own else f"T2[{q}, {col(ln)}]"
+
+    def own_row(q: int, me: int) -> str:
+        """Row ``q`` of lane ``me``'s own force vector."""
+        return f"T2[{q}, {col(me)}]" if shared_own else f"fvec[{q}]"
 
     def td_expr(me: int) -> str:
-        return f"fvec[{R_TD}]" if me == part.lane_c4 else f"T2[{R_TD}, {col(part.lane_c4)}]"
+        return own_row(R_TD, me) if me == part.lane_c4 else f"T2[{R_TD}, {col(part.lane_c4)}]"
 
     def te_expr(me: int) -> str:
-        return f"fvec[{R_TE}]" if me == part.lane_e else f"T2[{R_TE}, {col(part.lane_e)}]"
+        return own_row(R_TE, me) if me == part.lane_e else f"T2[{R_TE}, {col(part.lane_e)}]"
 
     L: list[str] = []
     a = L.append
@@ -277,6 +310,8 @@ def generate_lane_source(
             f'    """Lane {ln}: forces [N] of its elements, then max |mesh deflection| [m], the sum of'
             ' its state, T_e and T_drum [N m] and the current rates [A/s] (zero where not its own)."""'
         )
+        # first, so that the stage vector is dead once its exchange is written
+        a("    ysum = " + " + ".join(f"ys[{q}]" for q in range(len(part.rows[ln]))))
         for arr in INPUT_NAMES:
             a(f"    i_{arr} = i % {arr}.shape[1]")
         els = part.elements[ln]
@@ -313,8 +348,6 @@ def generate_lane_source(
         if ln == part.lane_c4:
             a(drum_torque_line(spec, lambda g, sl=slots[ln]: f"tr[{sl[g]}]"))
             td_v = "td"
-        nrow = len(part.rows[ln])
-        a("    ysum = " + " + ".join(f"ys[{q}]" for q in range(nrow)))
         vals = [f"F{e}" for e in els] + ["REAL(0.0)"] * (FE - len(els))
         vals += ["dmax", "ysum", te_v, td_v, *dcs]
         a(f"    return VecF({', '.join(vals)})")
@@ -322,7 +355,9 @@ def generate_lane_source(
         a("")
         # ---- phase 2: accelerations of this lane's DOFs -> its part of dy/dt
         a("@wp.func")
-        a(f"def accelerations_{ln}(ys: VecP, fvec: VecF, T2: {t2_type}, slot: int) -> VecP:")
+        a(
+            f"def accelerations_{ln}(ys: VecP, fvec: VecF, T1: {t1_type}, T2: {t2_type}, slot: int) -> VecP:"
+        )
         a(f'    """Lane {ln}: its entries of the state derivative."""')
         own = [d for d in range(len(spec.inv_mass)) if part.dof_lane[d] == ln]
         dofs_here = sorted(set(own) | {ro})
@@ -346,7 +381,7 @@ def generate_lane_source(
             elif row == n_st - 5:
                 vals.append(f"a{ro} * {_lit(1.0 / spec.r_ro)}")
             else:
-                vals.append(f"fvec[{R_DC + row - (n_st - 4)}]")
+                vals.append(own_row(R_DC + row - (n_st - 4), ln))
         vals += ["REAL(0.0)"] * (P1 - len(vals))
         a(f"    return VecP({', '.join(vals)})")
         a("")
@@ -380,9 +415,9 @@ def generate_lane_source(
         _lane_dispatch(
             lanes,
             "accelerations",
-            f"ys: VecP, fvec: VecF, T2: {t2_type}, slot: int",
+            f"ys: VecP, fvec: VecF, T1: {t1_type}, T2: {t2_type}, slot: int",
             "VecP",
-            "ys, fvec, T2, slot",
+            "ys, fvec, T1, T2, slot",
             "VecP()",
         )
     )
@@ -450,7 +485,7 @@ def generate_lane_source(
     a(f"            fvec = forces(lane, ys, T1, slot, tr, om0, i, {args})")
     a("            # exchange 2: element forces and each lane's divergence measures")
     a("            wp.tile_assign(T2, wp.tile(fvec), offset=(0, 0))")
-    a("            k = accelerations(lane, ys, fvec, T2, slot)")
+    a("            k = accelerations(lane, ys, fvec, T1, T2, slot)")
     a("            acc = wp.where(rk == 0, rk_b[0] * k, acc + rk_b[rk] * k)")
     a("            if rk == 0 and st == 0:")
     ysum = " + ".join(f"T2[{R_YSUM}, {col(ln)}]" for ln in range(lanes))
@@ -474,8 +509,7 @@ def generate_lane_source(
             m = spec.el_mesh[e]
             if m < 0:
                 continue
-            q = part.local_element(e)[1]
-            b(f"F = fvec[{q}]")
+            b(f"F = {force_expr(e, ln)}")
             b(f"acc_mesh[{m}, inst] = wp.max(acc_mesh[{m}, inst], F)")
             b(f"acc_mesh[{22 + m}, inst] = acc_mesh[{22 + m}, inst] + F")
             b(f"acc_mesh[{44 + m}, inst] = acc_mesh[{44 + m}, inst] + F * F")
@@ -547,11 +581,11 @@ def generate_lane_source(
         for e in part.elements[ln]:
             m = spec.el_mesh[e]
             if m >= 0:
-                b(f"hist[hslot, r, {n_st + m}] = fvec[{part.local_element(e)[1]}]")
+                b(f"hist[hslot, r, {n_st + m}] = {force_expr(e, ln)}")
         if ln == part.lane_e:
-            b(f"hist[hslot, r, {n_st + 22}] = fvec[{R_TE}]")
+            b(f"hist[hslot, r, {n_st + 22}] = {te_expr(ln)}")
         if ln == part.lane_c4:
-            b(f"hist[hslot, r, {n_st + 23}] = fvec[{R_TD}]")
+            b(f"hist[hslot, r, {n_st + 23}] = {td_expr(ln)}")
         L.extend(ind3 + "    " + x for x in B)
     a("        # a failed instance stays at the start of the step it failed in")
     a("        y = wp.where(st == 0, y + rdt * acc, y)")

@@ -74,27 +74,39 @@ def kernel_source_dir() -> Path:
 
 
 def module_name(
-    spec: KernelSpec, precision: str, lanes: int = 1, max_registers: int | None = None
+    spec: KernelSpec,
+    precision: str,
+    lanes: int = 1,
+    max_registers: int | None = None,
+    shared_own: bool = True,
+    balance: str = "contiguous",
 ) -> str:
     """Python module name of a generated kernel (Warp's cache folders start ``wp_<name>``)."""
     if lanes == 1:
         return f"scsg_rk4_{precision}_{spec.digest()}"
     regs = f"r{max_registers}" if max_registers else ""
-    return f"scsg_rk4_l{lanes}{regs}_{precision}_{spec.digest()}"
+    own = "" if shared_own else "v"
+    bal = "" if balance == "contiguous" else balance
+    return f"scsg_rk4_l{lanes}{regs}{own}{bal}_{precision}_{spec.digest()}"
 
 
 def _load_module(
-    spec: KernelSpec, precision: str, lanes: int = 1, max_registers: int | None = None
+    spec: KernelSpec,
+    precision: str,
+    lanes: int = 1,
+    max_registers: int | None = None,
+    shared_own: bool = True,
+    balance: str = "contiguous",
 ):
-    key = (spec.digest(), precision, lanes, max_registers)
+    key = (spec.digest(), precision, lanes, max_registers, shared_own, balance)
     if key in _MODULES:
         return _MODULES[key]
     _wp()
-    name = module_name(spec, precision, lanes, max_registers)
+    name = module_name(spec, precision, lanes, max_registers, shared_own, balance)
     if lanes == 1:
         src = generate_source(spec, precision)
     else:
-        src = generate_lane_source(spec, precision, lanes, max_registers)
+        src = generate_lane_source(spec, precision, lanes, max_registers, shared_own, balance)
     path = kernel_source_dir() / f"{name}.py"
     if not path.exists() or path.read_text() != src:
         tmp = path.with_suffix(f".tmp{os.getpid()}")
@@ -153,8 +165,9 @@ class BatchedRK4:
     one thread per instance (:mod:`codegen`);
     2..8 split each instance's state and forces over that many warps of a block
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
-    compute the same model; on the CPU the lane layout runs as cooperative fibers
-    (``warp.config.enable_cpu_blocks``) and is there for testing.
+    compute the same model. ``max_registers``, ``shared_own`` and ``balance`` are the
+    lane layout's knobs (:func:`codegen_lanes.generate_lane_source`). On the CPU the lane
+    layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``), for testing.
     """
 
     def __init__(
@@ -164,6 +177,8 @@ class BatchedRK4:
         device: str = "auto",
         lanes: int | None = None,
         max_registers: int | None = None,
+        shared_own: bool = True,
+        balance: str = "contiguous",
     ):
         device = resolve_device(device)
         if lanes is None:
@@ -177,7 +192,7 @@ class BatchedRK4:
         self.wp = _wp()
         t0 = time.perf_counter()
         self.max_registers = max_registers
-        self.module = _load_module(spec, precision, lanes, max_registers)
+        self.module = _load_module(spec, precision, lanes, max_registers, shared_own, balance)
         with self._cpu_blocks():
             self.wp.load_module(self.module, device=self.device)
         self.compile_seconds = time.perf_counter() - t0
