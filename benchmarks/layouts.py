@@ -69,6 +69,19 @@ def agreement(base: Any, other: Any) -> dict[str, float]:
     return out
 
 
+def _save(res: dict[str, Any], out: str) -> Path | None:
+    if not out:
+        return None
+    name = res["environment"].get("nvidia_smi", {}).get("name") or "gpu"
+    stamp = res["date"][:16].replace(":", "")  # one file per run: 2026-12-13T0614
+    path = Path(out) / f"layouts_{slug(str(name))}_{stamp}.json"
+    os.makedirs(out, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(res, indent=1, default=str))
+    os.replace(tmp, path)
+    return path
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", nargs="+", default=["1", "4", "8"])
@@ -143,6 +156,7 @@ def main() -> None:
                 flush=True,
             )
         res["variants"].append(row)
+        _save(res, a.out)  # after every layout: a call cut short keeps what it measured
         del integ
     print()
     print(f"{'layout':34s} {'regs':>5s} {'local B':>8s} " + " ".join(f"{n:>10d}" for n in sizes))
@@ -154,11 +168,8 @@ def main() -> None:
             f"{p.get('local_memory_size', '?'):>8} {rates}"
         )
         print("   agreement vs first:", row["agreement_vs_first"])
-    if a.out:
-        name = res["environment"].get("nvidia_smi", {}).get("name") or "gpu"
-        path = Path(a.out) / f"layouts_{slug(str(name))}_{_dt.date.today().isoformat()}.json"
-        os.makedirs(a.out, exist_ok=True)
-        path.write_text(json.dumps(res, indent=1, default=str))
+    path = _save(res, a.out)
+    if path:
         print("wrote", path)
 
 
