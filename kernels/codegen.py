@@ -291,8 +291,10 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
     a(
         '    """State derivative; also the mesh forces [N], T_e, T_drum [N m], max |mesh deflection| [m]."""'
     )
+    # an input holds one column (shared by all) or one per instance (the launcher checks):
+    # min() picks the column without an integer modulo per input and stage
     for arr in INPUT_NAMES:
-        a(f"    i_{arr} = i % {arr}.shape[1]")
+        a(f"    i_{arr} = wp.min(i, {arr}.shape[1] - 1)")
     state_of = {d: j for j, d in enumerate(spec.w_dofs)}
     nw = len(spec.w_dofs)
     for d, j in state_of.items():
@@ -381,8 +383,8 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
     a("    y = VecS()")
     a(f"    for j in range({n_st}):")
     a("        y[j] = state[j, i]")
-    a("    rpm0 = omega0[0, i % omega0.shape[1]] * wp.float64(9.549296585513721)")
-    a("    om0 = REAL(omega0[0, i % omega0.shape[1]])")
+    a("    rpm0 = omega0[0, wp.min(i, omega0.shape[1] - 1)] * wp.float64(9.549296585513721)")
+    a("    om0 = REAL(omega0[0, wp.min(i, omega0.shape[1] - 1)])")
     a("    slot = hist_slot[i]")
     a("    half = wp.float64(0.5) * dt")
     a("    hdt = REAL(half)")

@@ -313,7 +313,7 @@ def generate_lane_source(
         # first, so that the stage vector is dead once its exchange is written
         a("    ysum = " + " + ".join(f"ys[{q}]" for q in range(len(part.rows[ln]))))
         for arr in INPUT_NAMES:
-            a(f"    i_{arr} = i % {arr}.shape[1]")
+            a(f"    i_{arr} = wp.min(i, {arr}.shape[1] - 1)")
         els = part.elements[ln]
         need_dofs = sorted({d for e in els for d in spec.el_dofs[e] if d != ro})
         for d in need_dofs:
@@ -465,8 +465,8 @@ def generate_lane_source(
     a("    st = st0")
     a("    if not valid:")
     a("        st = wp.int32(-1)  # padding thread: frozen, never written back")
-    a("    rpm0 = omega0[0, i % omega0.shape[1]] * wp.float64(9.549296585513721)")
-    a("    om0 = REAL(omega0[0, i % omega0.shape[1]])")
+    a("    rpm0 = omega0[0, wp.min(i, omega0.shape[1] - 1)] * wp.float64(9.549296585513721)")
+    a("    om0 = REAL(omega0[0, wp.min(i, omega0.shape[1] - 1)])")
     a("    hslot = hist_slot[i]")
     a("    rdt = REAL(dt)")
     a("    fstep = wp.int64(-1)")
