@@ -1158,9 +1158,15 @@ def _bound_text(res: dict[str, Any], s: dict[str, Any]) -> list[str]:
         )
     ev = res.get("bound_evidence")
     if isinstance(ev, dict) and "speedup_statistics_off" in ev:
+        worst = max(ev["speedup_statistics_off"], ev["speedup_inputs_shared"])
+        verdict = (
+            "near 1: not bound by that traffic"
+            if worst < 1.1
+            else "each removes a share of the time, neither is the whole bound"
+        )
         lines.append(
             f"at N = {ev['n']}: statistics off x{ev['speedup_statistics_off']:.2f}, all inputs "
-            f"shared x{ev['speedup_inputs_shared']:.2f} (near 1: not bound by that traffic)"
+            f"shared x{ev['speedup_inputs_shared']:.2f} ({verdict})"
         )
     nc = res.get("ncu")
     if isinstance(nc, dict) and nc.get("metrics"):

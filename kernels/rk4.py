@@ -27,8 +27,8 @@ __all__ = ["BatchedRK4", "KernelRun", "resolve_device", "kernel_source_dir", "DE
 _MODULES: dict[tuple[str, str], object] = {}
 
 #: threads per instance where the caller does not say: on a GPU the 4-lane layout
-#: (benchmarks/results/layouts_*: 1.69e8 instance-steps/s against 1.28e8 for one thread
-#: per instance on an H100 at N = 3e5); on the CPU one thread per instance (the lane
+#: (benchmarks/results/layouts_*T0650: 1.84e8 instance-steps/s against 1.25e8 for one
+#: thread per instance, H100, N = 1e6); on the CPU one thread per instance (the lane
 #: layout runs there as cooperative fibers, ~30x slower)
 DEFAULT_LANES = {"cuda": 4, "cpu": 1}
 
