@@ -114,3 +114,10 @@ def test_lanes_resume_across_chunks(params, inputs, fp64_pair):
     )
     for k, v in one.stats.items():
         assert np.array_equal(v, chunked.stats[k], equal_nan=True), k
+
+
+def test_bad_lane_count_is_refused(params):
+    inp = ws.InstanceInputs.nominal(params, 2)
+    for bad in (0, 9, 2.5):
+        with pytest.raises(ValueError, match="lanes must be an integer 1..8"):
+            ws.simulate(params, inp, device="cpu", lanes=bad, duration=0.001, dt=1e-5)
