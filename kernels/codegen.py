@@ -249,6 +249,96 @@ def accel_expr(spec: KernelSpec, d: int, terms: list[str]) -> str:
     return f"({expr}) * {_lit(spec.inv_mass[d])}"
 
 
+def kernel_signature_lines(params: str) -> list[str]:
+    """``@wp.kernel def integrate(`` and its arguments up to the histories (both layouts);
+    ``params`` is the per-instance inputs' argument list."""
+    L = ["@wp.kernel", "def integrate(", "    # state, in and out: (141, n)"]
+    L.append("    state: wp.array2d(dtype=REAL),")
+    L.append("    # per-instance inputs, (rows, n or 1)")
+    L += [f"    {p_}," for p_ in params.split(", ")]
+    L += [
+        "    # time control",
+        "    dt: wp.float64,",
+        "    n_stages: int,",
+        "    rk_c: wp.array(dtype=REAL),",
+        "    rk_b: wp.array(dtype=REAL),",
+        "    step_begin: int,",
+        "    step_end: int,",
+        "    window_step: int,",
+        "    divergence: REAL,",
+        "    # statistics accumulators, in and out: (rows, n)",
+        "    acc_mesh: wp.array2d(dtype=REAL),",  # 66 rows: max, sum, sumsq per mesh
+        "    acc_scalar: wp.array2d(dtype=wp.float64),",  # 8 rows
+        "    acc_lsc: wp.array2d(dtype=REAL),",  # 16 cyc_max + 4 H + 4 Hsum + 16 hsum = 40
+        "    acc_cycle: wp.array2d(dtype=wp.int64),",  # 2 cycle + 2 started + 2 ncyc
+        "    status: wp.array(dtype=wp.int32),",
+        "    fail_step: wp.array(dtype=wp.int64),",
+        "    # histories",
+        "    hist_slot: wp.array(dtype=int),",
+        "    hist_every: int,",
+        "    hist: wp.array3d(dtype=REAL),",
+    ]
+    return L
+
+
+def scalar_stat_lines(idx: str, ids: str, iqs: str, te: str, speed_dev: str, td: str) -> list[str]:
+    """Window sums of one step into ``acc_scalar[:, idx]`` (fp64): count, i_s^2 (RMS
+    phase current of the power-invariant dq pair), T_e sum/square/min/max, speed, T_drum."""
+    return [
+        f"ids = wp.float64({ids})",
+        f"iqs = wp.float64({iqs})",
+        f"ted = wp.float64({te})",
+        f"acc_scalar[0, {idx}] = acc_scalar[0, {idx}] + wp.float64(1.0)",
+        f"acc_scalar[1, {idx}] = acc_scalar[1, {idx}] + (ids * ids + iqs * iqs) / wp.float64(3.0)",
+        f"acc_scalar[2, {idx}] = acc_scalar[2, {idx}] + ted",
+        f"acc_scalar[3, {idx}] = acc_scalar[3, {idx}] + ted * ted",
+        f"acc_scalar[4, {idx}] = wp.min(acc_scalar[4, {idx}], ted)",
+        f"acc_scalar[5, {idx}] = wp.max(acc_scalar[5, {idx}], ted)",
+        f"acc_scalar[6, {idx}] = acc_scalar[6, {idx}] + wp.float64(om0 + {speed_dev})",
+        f"acc_scalar[7, {idx}] = acc_scalar[7, {idx}] + wp.float64({td})",
+    ]
+
+
+def lsc_lines(spec: KernelSpec, s: int, fms: list[str], idx: str) -> list[str]:
+    """Per-mesh-cycle load sharing of planetary stage ``s`` (0: stage 3, 1: stage 4).
+
+    ``fms``: the 8 mesh-force expressions (4 sun-planet, 4 ring-planet) of the stage.
+    Within a mesh cycle the per-planet maxima are kept; when a cycle ends, its
+    H = 4 max_i / sum max (eqs 29-30) enters the running maximum and sums.
+    """
+    L = [
+        f"fr = rpm0 * wp.float64({spec.stage_freq_per_rpm[2 + s]!r})",
+        "cyc = wp.int64(wp.floor(fr * t))",
+        f"if cyc != acc_cycle[{s}, {idx}]:",
+        f"    if acc_cycle[{s}, {idx}] >= wp.int64(0) and acc_cycle[{2 + s}, {idx}] != wp.int64(0):",
+    ]
+    b = L.append
+    for ty in range(2):
+        base = s * 8 + ty * 4
+        b("        tot = REAL(0.0)")
+        for pn in range(4):
+            b(f"        tot = tot + acc_lsc[{base + pn}, {idx}]")
+        b("        hm = REAL(0.0)")
+        for pn in range(4):
+            q = 24 + base + pn
+            b(f"        h = REAL(4.0) * acc_lsc[{base + pn}, {idx}] / tot")
+            b("        hm = wp.max(hm, h)")
+            b(f"        acc_lsc[{q}, {idx}] = acc_lsc[{q}, {idx}] + h")
+        q2, q3 = 16 + s * 2 + ty, 20 + s * 2 + ty
+        b(f"        acc_lsc[{q2}, {idx}] = wp.max(acc_lsc[{q2}, {idx}], hm)")
+        b(f"        acc_lsc[{q3}, {idx}] = acc_lsc[{q3}, {idx}] + hm")
+    b(f"        acc_cycle[{4 + s}, {idx}] = acc_cycle[{4 + s}, {idx}] + wp.int64(1)")
+    b(f"    if acc_cycle[{s}, {idx}] >= wp.int64(0):")
+    b(f"        acc_cycle[{2 + s}, {idx}] = wp.int64(1)")
+    b(f"    acc_cycle[{s}, {idx}] = cyc")
+    for q in range(8):
+        b(f"    acc_lsc[{s * 8 + q}, {idx}] = {fms[q]}")
+    b("else:")
+    for q in range(8):
+        b(f"    acc_lsc[{s * 8 + q}, {idx}] = wp.max(acc_lsc[{s * 8 + q}, {idx}], {fms[q]})")
+    return L
+
+
 def generate_source(spec: KernelSpec, precision: str) -> str:
     """Python/Warp source text of the kernel module for ``spec``."""
     if precision not in ("fp32", "fp64"):
@@ -349,33 +439,7 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
     a("")
     a("")
     # ---------------------------------------------------------------- kernel
-    a("@wp.kernel")
-    a("def integrate(")
-    a("    # state, in and out: (141, n)")
-    a("    state: wp.array2d(dtype=REAL),")
-    a("    # per-instance inputs, (rows, n or 1)")
-    for p_ in params.split(", "):
-        a(f"    {p_},")
-    a("    # time control")
-    a("    dt: wp.float64,")
-    a("    n_stages: int,")
-    a("    rk_c: wp.array(dtype=REAL),")
-    a("    rk_b: wp.array(dtype=REAL),")
-    a("    step_begin: int,")
-    a("    step_end: int,")
-    a("    window_step: int,")
-    a("    divergence: REAL,")
-    a("    # statistics accumulators, in and out: (rows, n)")
-    a("    acc_mesh: wp.array2d(dtype=REAL),")  # 66 rows: max, sum, sumsq per mesh
-    a("    acc_scalar: wp.array2d(dtype=wp.float64),")  # 8 rows
-    a("    acc_lsc: wp.array2d(dtype=REAL),")  # 16 cyc_max + 4 H + 4 Hsum + 16 hsum = 40
-    a("    acc_cycle: wp.array2d(dtype=wp.int64),")  # 2 cycle + 2 started + 2 ncyc
-    a("    status: wp.array(dtype=wp.int32),")
-    a("    fail_step: wp.array(dtype=wp.int64),")
-    a("    # histories")
-    a("    hist_slot: wp.array(dtype=int),")
-    a("    hist_every: int,")
-    a("    hist: wp.array3d(dtype=REAL),")
+    L.extend(kernel_signature_lines(params))
     a("):")
     a("    i = wp.tid()")
     a("    if status[i] != 0:")
@@ -421,62 +485,16 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
     a("                        acc_mesh[m, i] = wp.max(acc_mesh[m, i], F)")
     a("                        acc_mesh[22 + m, i] = acc_mesh[22 + m, i] + F")
     a("                        acc_mesh[44 + m, i] = acc_mesh[44 + m, i] + F * F")
-    a(f"                    ids = wp.float64(y[{n_st - 4}])")
-    a(f"                    iqs = wp.float64(y[{n_st - 3}])")
-    a("                    ted = wp.float64(te)")
-    a("                    acc_scalar[0, i] = acc_scalar[0, i] + wp.float64(1.0)")
-    a(
-        "                    acc_scalar[1, i] = acc_scalar[1, i] + (ids * ids + iqs * iqs) / wp.float64(3.0)"
+    ind = " " * 20
+    L.extend(
+        ind + x
+        for x in scalar_stat_lines(
+            "i", f"y[{n_st - 4}]", f"y[{n_st - 3}]", "te", f"y[{n_st - 5}]", "td"
+        )
     )
-    a("                    acc_scalar[2, i] = acc_scalar[2, i] + ted")
-    a("                    acc_scalar[3, i] = acc_scalar[3, i] + ted * ted")
-    a("                    acc_scalar[4, i] = wp.min(acc_scalar[4, i], ted)")
-    a("                    acc_scalar[5, i] = wp.max(acc_scalar[5, i], ted)")
-    a(f"                    acc_scalar[6, i] = acc_scalar[6, i] + wp.float64(om0 + y[{n_st - 5}])")
-    a("                    acc_scalar[7, i] = acc_scalar[7, i] + wp.float64(td)")
-    a("                    for s in range(2):")
-    a("                        fr = wp.float64(0.0)")
-    a("                        if s == 0:")
-    a(f"                            fr = rpm0 * wp.float64({spec.stage_freq_per_rpm[2]!r})")
-    a("                        else:")
-    a(f"                            fr = rpm0 * wp.float64({spec.stage_freq_per_rpm[3]!r})")
-    a("                        cyc = wp.int64(wp.floor(fr * t))")
-    a("                        if cyc != acc_cycle[s, i]:")
-    a(
-        "                            if acc_cycle[s, i] >= wp.int64(0) and acc_cycle[2 + s, i] != wp.int64(0):"
-    )
-    a("                                for ty in range(2):")
-    a("                                    base = s * 8 + ty * 4")
-    a("                                    tot = REAL(0.0)")
-    a("                                    for pn in range(4):")
-    a("                                        tot = tot + acc_lsc[base + pn, i]")
-    a("                                    hm = REAL(0.0)")
-    a("                                    for pn in range(4):")
-    a("                                        h = REAL(4.0) * acc_lsc[base + pn, i] / tot")
-    a("                                        hm = wp.max(hm, h)")
-    a(
-        "                                        acc_lsc[24 + base + pn, i] = acc_lsc[24 + base + pn, i] + h"
-    )
-    a(
-        "                                    acc_lsc[16 + s * 2 + ty, i] = wp.max(acc_lsc[16 + s * 2 + ty, i], hm)"
-    )
-    a(
-        "                                    acc_lsc[20 + s * 2 + ty, i] = acc_lsc[20 + s * 2 + ty, i] + hm"
-    )
-    a("                                acc_cycle[4 + s, i] = acc_cycle[4 + s, i] + wp.int64(1)")
-    a("                            if acc_cycle[s, i] >= wp.int64(0):")
-    a("                                acc_cycle[2 + s, i] = wp.int64(1)")
-    a("                            acc_cycle[s, i] = cyc")
-    a("                            for ty in range(2):")
-    a("                                for pn in range(4):")
-    a(
-        "                                    acc_lsc[s * 8 + ty * 4 + pn, i] = fm[6 + s * 8 + ty * 4 + pn]"
-    )
-    a("                        else:")
-    a("                            for ty in range(2):")
-    a("                                for pn in range(4):")
-    a("                                    q = s * 8 + ty * 4 + pn")
-    a("                                    acc_lsc[q, i] = wp.max(acc_lsc[q, i], fm[6 + q])")
+    for st_ in range(2):
+        fms = [f"fm[{6 + st_ * 8 + q}]" for q in range(8)]
+        L.extend(ind + x for x in lsc_lines(spec, st_, fms, "i"))
     a("                if st == 0 and slot >= 0 and hist_every > 0:")
     a("                    if step % hist_every == 0:")
     a("                        r = step // hist_every")

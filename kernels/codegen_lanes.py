@@ -39,6 +39,9 @@ from .codegen import (
     excitation_groups,
     excitation_lines,
     group_entries,
+    kernel_signature_lines,
+    lsc_lines,
+    scalar_stat_lines,
 )
 
 __all__ = ["LanePartition", "partition", "generate_lane_source", "WARP_SIZE"]
@@ -422,33 +425,7 @@ def generate_lane_source(
         )
     )
     # ------------------------------------------------------------------ kernel
-    a("@wp.kernel")
-    a("def integrate(")
-    a("    # state, in and out: (141, n)")
-    a("    state: wp.array2d(dtype=REAL),")
-    a("    # per-instance inputs, (rows, n or 1)")
-    for p_ in params.split(", "):
-        a(f"    {p_},")
-    a("    # time control")
-    a("    dt: wp.float64,")
-    a("    n_stages: int,")
-    a("    rk_c: wp.array(dtype=REAL),")
-    a("    rk_b: wp.array(dtype=REAL),")
-    a("    step_begin: int,")
-    a("    step_end: int,")
-    a("    window_step: int,")
-    a("    divergence: REAL,")
-    a("    # statistics accumulators, in and out: (rows, n)")
-    a("    acc_mesh: wp.array2d(dtype=REAL),")
-    a("    acc_scalar: wp.array2d(dtype=wp.float64),")
-    a("    acc_lsc: wp.array2d(dtype=REAL),")
-    a("    acc_cycle: wp.array2d(dtype=wp.int64),")
-    a("    status: wp.array(dtype=wp.int32),")
-    a("    fail_step: wp.array(dtype=wp.int64),")
-    a("    # histories")
-    a("    hist_slot: wp.array(dtype=int),")
-    a("    hist_every: int,")
-    a("    hist: wp.array3d(dtype=REAL),")
+    L.extend(kernel_signature_lines(params))
     a("    # number of instances (the grid is padded to whole blocks of 32)")
     a("    n_inst: int,")
     a("):")
@@ -514,56 +491,21 @@ def generate_lane_source(
             b(f"acc_mesh[{22 + m}, inst] = acc_mesh[{22 + m}, inst] + F")
             b(f"acc_mesh[{44 + m}, inst] = acc_mesh[{44 + m}, inst] + F * F")
         if ln == part.lane_e:
-            b(f"ids = wp.float64({state_expr(n_st - 4, ln, 'y')})")
-            b(f"iqs = wp.float64({state_expr(n_st - 3, ln, 'y')})")
-            b(f"ted = wp.float64({te_expr(ln)})")
-            b("acc_scalar[0, inst] = acc_scalar[0, inst] + wp.float64(1.0)")
-            b(
-                "acc_scalar[1, inst] = acc_scalar[1, inst] + (ids * ids + iqs * iqs) / wp.float64(3.0)"
+            B.extend(
+                scalar_stat_lines(
+                    "inst",
+                    state_expr(n_st - 4, ln, "y"),
+                    state_expr(n_st - 3, ln, "y"),
+                    te_expr(ln),
+                    state_expr(n_st - 5, ln, "y"),
+                    td_expr(ln),
+                )
             )
-            b("acc_scalar[2, inst] = acc_scalar[2, inst] + ted")
-            b("acc_scalar[3, inst] = acc_scalar[3, inst] + ted * ted")
-            b("acc_scalar[4, inst] = wp.min(acc_scalar[4, inst], ted)")
-            b("acc_scalar[5, inst] = wp.max(acc_scalar[5, inst], ted)")
-            b(
-                f"acc_scalar[6, inst] = acc_scalar[6, inst] + wp.float64(om0 + {state_expr(n_st - 5, ln, 'y')})"
-            )
-            b(f"acc_scalar[7, inst] = acc_scalar[7, inst] + wp.float64({td_expr(ln)})")
         for s in range(2):
             if lsc_lane[s] != ln:
                 continue
             fms = [force_expr(spec.el_mesh.index(6 + s * 8 + q), ln) for q in range(8)]
-            b(f"fr = rpm0 * wp.float64({spec.stage_freq_per_rpm[2 + s]!r})")
-            b("cyc = wp.int64(wp.floor(fr * t))")
-            b(f"if cyc != acc_cycle[{s}, inst]:")
-            b(
-                f"    if acc_cycle[{s}, inst] >= wp.int64(0) and acc_cycle[{2 + s}, inst] != wp.int64(0):"
-            )
-            for ty in range(2):
-                base = s * 8 + ty * 4
-                b("        tot = REAL(0.0)")
-                for pn in range(4):
-                    b(f"        tot = tot + acc_lsc[{base + pn}, inst]")
-                b("        hm = REAL(0.0)")
-                for pn in range(4):
-                    b(f"        h = REAL(4.0) * acc_lsc[{base + pn}, inst] / tot")
-                    b("        hm = wp.max(hm, h)")
-                    b(
-                        f"        acc_lsc[{24 + base + pn}, inst] = acc_lsc[{24 + base + pn}, inst] + h"
-                    )
-                q2 = 16 + s * 2 + ty
-                q3 = 20 + s * 2 + ty
-                b(f"        acc_lsc[{q2}, inst] = wp.max(acc_lsc[{q2}, inst], hm)")
-                b(f"        acc_lsc[{q3}, inst] = acc_lsc[{q3}, inst] + hm")
-            b(f"        acc_cycle[{4 + s}, inst] = acc_cycle[{4 + s}, inst] + wp.int64(1)")
-            b(f"    if acc_cycle[{s}, inst] >= wp.int64(0):")
-            b(f"        acc_cycle[{2 + s}, inst] = wp.int64(1)")
-            b(f"    acc_cycle[{s}, inst] = cyc")
-            for q in range(8):
-                b(f"    acc_lsc[{s * 8 + q}, inst] = {fms[q]}")
-            b("else:")
-            for q in range(8):
-                b(f"    acc_lsc[{s * 8 + q}, inst] = wp.max(acc_lsc[{s * 8 + q}, inst], {fms[q]})")
+            B.extend(lsc_lines(spec, s, fms, "inst"))
         if not B:
             b("pass")
         L.extend(ind2 + "    " + x for x in B)
