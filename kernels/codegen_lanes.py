@@ -4,10 +4,10 @@ Why a second layout: one thread per instance must hold the RK4 state, its stage
 derivative and the accumulator (3 x 141 values) plus the right-hand side's
 temporaries, far over the 255 registers a CUDA thread may have. The compiler spills
 the rest to local memory, and on the H100 that traffic kept DRAM 63 % busy while the
-SMs idled (``benchmarks/results/throughput_*``: ncu, 87 GB of local loads in 20 steps
-of 262,144 instances). Here ``lanes`` threads share one instance: each owns the state
-entries of a contiguous group of DOFs (its *partition*) and the force elements whose
-highest DOF is in it. One RK stage is then two exchanges through shared memory:
+SMs idled (``benchmarks/results/throughput_*_T0537_v1.json``: ncu, 87 GB of local
+loads in 20 steps of 262,144 instances). Here ``lanes`` threads share one instance:
+each owns the state entries of a group of DOFs (its *partition*; contiguous by
+default, see :func:`partition`) and the force elements whose highest DOF is in it. One RK stage is then two exchanges through shared memory:
 
 1. every lane publishes its stage state (``T1``, one column per thread); each computes
    the forces of its elements, reading other lanes' coordinates from ``T1``;
@@ -20,6 +20,9 @@ divergence, and every warp runs the same loop and reaches every barrier. The
 arithmetic is the one of :mod:`codegen` (same element, electrical and drum lines); only
 where values live changes. An instance that fails stops advancing but keeps taking
 part in the exchanges, since a barrier needs every thread of the block.
+
+Measured (H100, ``benchmarks/NOTES.md``): 4 lanes 1.84e8 instance-steps/s against
+1.25e8 for one thread per instance at N = 1e6; 2 and 8 lanes and register caps slower.
 """
 
 from __future__ import annotations
