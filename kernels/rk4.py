@@ -1,4 +1,5 @@
-"""Launcher of the fused fixed-step RK4 kernel (one thread per instance).
+"""Launcher of the fused fixed-step RK4 kernel (one thread per instance, or several
+lanes per instance on a GPU: :mod:`codegen_lanes`).
 
 The time loop runs inside the kernel; the host launches it once per chunk of
 steps (for progress reports and interruption), carrying state and statistics
