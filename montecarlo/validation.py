@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from .spectral import TABLE4
+
 __all__ = [
     "PAPER",
     "CRITERIA",
@@ -48,13 +50,7 @@ __all__ = [
 
 #: What the paper states (numbers quoted from its text and Table 4).
 PAPER: dict[str, float] = {
-    "f_n1": 686.0,
-    "f_n2": 465.8,
-    "f_m3": 180.0,
-    "f_m4": 30.0,
-    "f_c3": 2.33,
-    "f_c4": 0.5,
-    "f_e": 50.0,
+    **TABLE4,
     "period_c3": 0.428,  # s, section 4.1
     "sun3_x_over_y": 2.34,  # x peak "134 % larger" than the y peak
     "ring4_xy_rel_diff": 0.136,  # x and y peaks "differ by only 13.6 %"
