@@ -95,7 +95,7 @@ def main() -> None:
     a = ap.parse_args()
 
     import warp_scsg as ws
-    from warp_scsg.kernels.rk4 import BatchedRK4, _load_module
+    from warp_scsg.kernels.rk4 import BatchedRK4, KernelLayout, _load_module
     from warp_scsg.simulate import get_model, kernel_spec
 
     wp = _wp()
@@ -106,9 +106,7 @@ def main() -> None:
     if a.precompile:
         for v in variants:
             t = time.perf_counter()
-            mod = _load_module(
-                spec, "fp32", v["lanes"], v["max_registers"], v["shared_own"], v["balance"]
-            )
+            mod = _load_module(spec, "fp32", KernelLayout(**v))
             wp.compile_aot_module(mod, arch=90)
             print(f"{_label(v)}: {time.perf_counter() - t:.1f} s")
         return

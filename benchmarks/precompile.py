@@ -15,7 +15,7 @@ import os
 import time
 
 import warp_scsg as ws
-from warp_scsg.kernels.rk4 import DEFAULT_LANES, _load_module, _wp
+from warp_scsg.kernels.rk4 import DEFAULT_LANES, KernelLayout, _load_module, _wp
 from warp_scsg.simulate import get_model, kernel_spec
 
 
@@ -32,7 +32,7 @@ def main() -> None:
     for prec in a.precision:
         for lanes in sorted({1, DEFAULT_LANES["cuda"]}):
             t = time.perf_counter()
-            out = wp.compile_aot_module(_load_module(spec, prec, lanes), arch=a.arch)
+            out = wp.compile_aot_module(_load_module(spec, prec, KernelLayout(lanes)), arch=a.arch)
             print(f"{prec}, lanes={lanes}: {time.perf_counter() - t:.1f} s -> {out[0]}")
 
 

@@ -445,14 +445,14 @@ def occupancy(registers: int, local_bytes: int, block_dim: int = _BLOCK_DIM) -> 
 
 def load_kernel(model: Any, precision: str, device: str) -> tuple[Any, dict[str, Any]]:
     """Load the kernel (from the kernel cache if it is there) and time it."""
-    from warp_scsg.kernels.rk4 import DEFAULT_LANES, BatchedRK4, _load_module, module_name
+    from warp_scsg.kernels.rk4 import DEFAULT_LANES, BatchedRK4, KernelLayout, _load_module
     from warp_scsg.simulate import kernel_spec
 
     wp = _wp()
     spec = kernel_spec(model)
     cache = Path(str(wp.config.kernel_cache_dir))
     lanes = DEFAULT_LANES["cuda" if device.startswith("cuda") else "cpu"]
-    prefix = f"wp_{module_name(spec, precision, lanes)}"
+    prefix = f"wp_{KernelLayout(lanes).module_name(spec, precision)}"
     arch = wp.get_device(device).arch if device.startswith("cuda") else None
 
     def binaries() -> set[str]:
@@ -471,7 +471,7 @@ def load_kernel(model: Any, precision: str, device: str) -> tuple[Any, dict[str,
     integ = BatchedRK4(spec, precision, device)
     first = time.perf_counter() - t0
     t0 = time.perf_counter()
-    _load_module(spec, precision, integ.lanes)
+    _load_module(spec, precision, integ.layout)
     wp.load_module(integ.module, device=device)
     again = time.perf_counter() - t0
     built = sorted(binaries() - before)

@@ -23,7 +23,14 @@ import numpy as np
 from .codegen import INPUT_NAMES, KernelSpec, generate_source
 from .codegen_lanes import WARP_SIZE, generate_lane_source
 
-__all__ = ["BatchedRK4", "KernelRun", "resolve_device", "kernel_source_dir", "DEFAULT_LANES"]
+__all__ = [
+    "BatchedRK4",
+    "KernelLayout",
+    "KernelRun",
+    "resolve_device",
+    "kernel_source_dir",
+    "DEFAULT_LANES",
+]
 
 _MODULES: dict[tuple[str, str], object] = {}
 
@@ -74,40 +81,40 @@ def kernel_source_dir() -> Path:
     return p
 
 
-def module_name(
-    spec: KernelSpec,
-    precision: str,
-    lanes: int = 1,
-    max_registers: int | None = None,
-    shared_own: bool = True,
-    balance: str = "contiguous",
-) -> str:
-    """Python module name of a generated kernel (Warp's cache folders start ``wp_<name>``)."""
-    if lanes == 1:
-        return f"scsg_rk4_{precision}_{spec.digest()}"
-    regs = f"r{max_registers}" if max_registers else ""
-    own = "" if shared_own else "v"
-    bal = "" if balance == "contiguous" else balance
-    return f"scsg_rk4_l{lanes}{regs}{own}{bal}_{precision}_{spec.digest()}"
+@dataclass(frozen=True)
+class KernelLayout:
+    """How the kernel maps instances onto threads (see :class:`BatchedRK4`)."""
+
+    lanes: int = 1
+    max_registers: int | None = None
+    shared_own: bool = True
+    balance: str = "contiguous"
+
+    def module_name(self, spec: KernelSpec, precision: str) -> str:
+        """Python module name of the generated kernel (Warp's cache folders start
+        ``wp_<name>``)."""
+        if self.lanes == 1:
+            return f"scsg_rk4_{precision}_{spec.digest()}"
+        regs = f"r{self.max_registers}" if self.max_registers else ""
+        own = "" if self.shared_own else "v"
+        bal = "" if self.balance == "contiguous" else self.balance
+        return f"scsg_rk4_l{self.lanes}{regs}{own}{bal}_{precision}_{spec.digest()}"
+
+    def source(self, spec: KernelSpec, precision: str) -> str:
+        if self.lanes == 1:
+            return generate_source(spec, precision)
+        return generate_lane_source(
+            spec, precision, self.lanes, self.max_registers, self.shared_own, self.balance
+        )
 
 
-def _load_module(
-    spec: KernelSpec,
-    precision: str,
-    lanes: int = 1,
-    max_registers: int | None = None,
-    shared_own: bool = True,
-    balance: str = "contiguous",
-):
-    key = (spec.digest(), precision, lanes, max_registers, shared_own, balance)
+def _load_module(spec: KernelSpec, precision: str, layout: KernelLayout = KernelLayout()):
+    key = (spec.digest(), precision, layout)
     if key in _MODULES:
         return _MODULES[key]
     _wp()
-    name = module_name(spec, precision, lanes, max_registers, shared_own, balance)
-    if lanes == 1:
-        src = generate_source(spec, precision)
-    else:
-        src = generate_lane_source(spec, precision, lanes, max_registers, shared_own, balance)
+    name = layout.module_name(spec, precision)
+    src = layout.source(spec, precision)
     path = kernel_source_dir() / f"{name}.py"
     if not path.exists() or path.read_text() != src:
         tmp = path.with_suffix(f".tmp{os.getpid()}")
@@ -192,8 +199,8 @@ class BatchedRK4:
         self.device = device
         self.wp = _wp()
         t0 = time.perf_counter()
-        self.max_registers = max_registers
-        self.module = _load_module(spec, precision, lanes, max_registers, shared_own, balance)
+        self.layout = KernelLayout(lanes, max_registers, shared_own, balance)
+        self.module = _load_module(spec, precision, self.layout)
         with self._cpu_blocks():
             self.wp.load_module(self.module, device=self.device)
         self.compile_seconds = time.perf_counter() - t0
