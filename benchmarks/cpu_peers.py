@@ -272,10 +272,17 @@ def run_all(
 
 def versions() -> dict[str, str]:
     """Versions of what the peers use."""
+    out = {"python": platform.python_version()}
+    out.update(dist_versions(("warp-lang", "numpy", "scipy", "jax", "jaxlib", "warp-scsg")))
+    return out
+
+
+def dist_versions(names: tuple[str, ...]) -> dict[str, str]:
+    """Installed version of each distribution (from its metadata; nothing is imported)."""
     from importlib import metadata
 
-    out = {"python": platform.python_version()}
-    for d in ("warp-lang", "numpy", "scipy", "jax", "jaxlib", "warp-scsg"):
+    out = {}
+    for d in names:
         try:
             out[d] = metadata.version(d)
         except metadata.PackageNotFoundError:

@@ -59,7 +59,7 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 
 import numpy as np  # noqa: E402
 
-from benchmarks.cpu_peers import cpu_info, slug  # noqa: E402
+from benchmarks.cpu_peers import cpu_info, dist_versions, slug  # noqa: E402
 
 DEFAULT_SIZES = (100, 300, 1000, 3000, 10_000, 30_000, 100_000, 300_000, 1_000_000)
 DEFAULT_JAX_SIZES = (100, 1000, 10_000, 100_000, 1_000_000)
@@ -160,8 +160,6 @@ def _version(mod: str, dist: str | None = None) -> str:
 
 def versions() -> dict[str, str]:
     """Versions (JAX from its metadata: importing it is left to the JAX sections)."""
-    from importlib import metadata
-
     out = {
         "python": platform.python_version(),
         "numpy": _version("numpy"),
@@ -169,11 +167,9 @@ def versions() -> dict[str, str]:
         "warp": _version("warp", "warp-lang"),
         "warp_scsg": _version("warp_scsg", "warp-scsg"),
     }
-    for d in ("jax", "jaxlib", "jax-cuda12-plugin", "jax-cuda13-plugin", "xarray", "zarr"):
-        try:
-            out[d] = metadata.version(d)
-        except metadata.PackageNotFoundError:
-            out[d] = "not installed"
+    out.update(
+        dist_versions(("jax", "jaxlib", "jax-cuda12-plugin", "jax-cuda13-plugin", "xarray", "zarr"))
+    )
     return out
 
 
@@ -495,8 +491,11 @@ def load_kernel(model: Any, precision: str, device: str) -> tuple[Any, dict[str,
 def kernel_properties(integ: Any, device: str) -> dict[str, Any]:
     wp = _wp()
     props = dict(wp.get_cuda_kernel_properties(integ.module.integrate, device))
+    # the block the launcher uses: Warp's default for one thread per instance, one warp
+    # per lane otherwise
+    block = _BLOCK_DIM if integ.lanes == 1 else 32 * integ.lanes
     props["occupancy_estimate"] = occupancy(
-        int(props.get("register_count", 0)), int(props.get("local_memory_size", 0))
+        int(props.get("register_count", 0)), int(props.get("local_memory_size", 0)), block
     )
     return props
 
