@@ -185,17 +185,7 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
         per = [r["mempool_high_per_instance_B"] for r in rows if "mempool_high_per_instance_B" in r]
         if per:
             facts.append(f"GPU memory per instance (largest N): {_fmt(per[-1])} B")
-        ach = sm.get("achieved_at_best") or {}
-        if "fp32_fraction_of_peak" in ach:
-            facts.append(
-                f"at the best N: {_fmt(ach['fp32_flops_per_s'] / 1e12)} TFLOP/s fp32 = "
-                f"{_fmt(100 * ach['fp32_fraction_of_peak'])} % of the measured FMA peak"
-            )
-        if "dram_fraction_of_bw_max" in ach:
-            facts.append(
-                f"modelled DRAM traffic {_fmt(100 * ach['dram_fraction_of_bw_min'])}-"
-                f"{_fmt(100 * ach['dram_fraction_of_bw_max'])} % of the measured copy bandwidth"
-            )
+        # achieved FLOP/s and DRAM against the ceilings: the summary's bound lines below
         ja = g.get("jax_agreement") or {}
         if "jax_vs_reference" in ja:
             jr = ja["jax_vs_reference"]
