@@ -339,6 +339,18 @@ def lsc_lines(spec: KernelSpec, s: int, fms: list[str], idx: str) -> list[str]:
     return L
 
 
+def relative_accel_expr(spec: KernelSpec, d: int) -> str:
+    """Rate of w-dot of DOF ``d``: its acceleration less the rigid-body part phi_d a_rotor
+    (the state holds coordinates relative to the rigid-body rotation)."""
+    ph = spec.phi[d]
+    return f"a{d} - {_lit(ph)} * a{spec.ro_u}" if ph != 0.0 else f"a{d}"
+
+
+def speed_rate_expr(spec: KernelSpec) -> str:
+    """Rate of the rotor speed deviation [rad/s^2] from the rotor's acceleration."""
+    return f"a{spec.ro_u} * {_lit(1.0 / spec.r_ro)}"
+
+
 def generate_source(spec: KernelSpec, precision: str) -> str:
     """Python/Warp source text of the kernel module for ``spec``."""
     if precision not in ("fp32", "fp64"):
@@ -427,12 +439,8 @@ def generate_source(spec: KernelSpec, precision: str) -> str:
         a(f"    a{d} = {accel_expr(spec, d, force_terms.get(d, []))}")
     for d, j in state_of.items():
         a(f"    dy[{j}] = v{d}")
-        ph = spec.phi[d]
-        if ph != 0.0:
-            a(f"    dy[{nw + j}] = a{d} - {_lit(ph)} * a{spec.ro_u}")
-        else:
-            a(f"    dy[{nw + j}] = a{d}")
-    a(f"    dy[{n_st - 5}] = a{spec.ro_u} * {_lit(1.0 / spec.r_ro)}")
+        a(f"    dy[{nw + j}] = {relative_accel_expr(spec, d)}")
+    a(f"    dy[{n_st - 5}] = {speed_rate_expr(spec)}")
     for row in range(4):
         a(f"    dy[{n_st - 4 + row}] = {current_rate_expr(spec, row)}")
     a("    return dy, fm, te, td, dmax")

@@ -44,7 +44,9 @@ from .codegen import (
     group_entries,
     kernel_signature_lines,
     lsc_lines,
+    relative_accel_expr,
     scalar_stat_lines,
+    speed_rate_expr,
 )
 
 __all__ = ["LanePartition", "partition", "generate_lane_source", "WARP_SIZE"]
@@ -381,11 +383,9 @@ def generate_lane_source(
             if row < nw:
                 vals.append(state_expr(nw + row, ln))
             elif row < 2 * nw:
-                d = spec.w_dofs[row - nw]
-                ph = spec.phi[d]
-                vals.append(f"a{d} - {_lit(ph)} * a{ro}" if ph != 0.0 else f"a{d}")
+                vals.append(relative_accel_expr(spec, spec.w_dofs[row - nw]))
             elif row == n_st - 5:
-                vals.append(f"a{ro} * {_lit(1.0 / spec.r_ro)}")
+                vals.append(speed_rate_expr(spec))
             else:
                 vals.append(own_row(R_DC + row - (n_st - 4), ln))
         vals += ["REAL(0.0)"] * (P1 - len(vals))
