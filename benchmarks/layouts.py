@@ -30,18 +30,25 @@ _STATS = ("acc_mesh", "acc_scalar", "acc_lsc", "state")
 
 
 def _variant(text: str) -> dict[str, Any]:
-    """'L[:R[:flags]]': L lanes, at most R registers, flags 'v' (a lane keeps its own
-    stage and force vectors in registers) and 'lpt' (balanced, non-contiguous DOFs)."""
+    """'L[:R[:flags]]': L lanes, at most R registers, flags joined by '+': 'v' (a lane
+    keeps its own stage and force vectors in registers), 'lpt' (balanced, non-contiguous
+    DOFs), 'even' (contiguous, state entries evened), 'rot' (excitation angles formed
+    once per step and rotated to the stage times), 'accs' / 'ys' (the RK accumulator /
+    step-start state in shared memory), 'lazy' (coordinates read just before use)."""
     parts = text.split(":")
     flags = set(parts[2].split("+")) if len(parts) > 2 and parts[2] else set()
-    unknown = flags - {"v", "lpt"}
+    unknown = flags - {"v", "lpt", "even", "rot", "accs", "ys", "lazy"}
     if unknown:
         raise SystemExit(f"unknown layout flags {sorted(unknown)} in {text!r}")
     return {
         "lanes": int(parts[0]),
         "max_registers": int(parts[1]) if len(parts) > 1 and parts[1] else None,
         "shared_own": "v" not in flags,
-        "balance": "lpt" if "lpt" in flags else "contiguous",
+        "balance": "lpt" if "lpt" in flags else "even" if "even" in flags else "contiguous",
+        "rotate": "rot" in flags,
+        "acc_shared": "accs" in flags,
+        "y_shared": "ys" in flags,
+        "lazy": "lazy" in flags,
     }
 
 
@@ -50,6 +57,10 @@ def _label(v: dict[str, Any]) -> str:
     if v["lanes"] > 1:
         out += "" if v.get("shared_own", True) else ",own-in-regs"
         out += "" if v.get("balance", "contiguous") == "contiguous" else f",{v['balance']}"
+        out += ",rotate" if v.get("rotate") else ""
+        out += ",acc-shared" if v.get("acc_shared") else ""
+        out += ",y-shared" if v.get("y_shared") else ""
+        out += ",lazy" if v.get("lazy") else ""
     if v.get("max_registers"):
         out += f",maxreg={v['max_registers']}"
     return out

@@ -13,6 +13,7 @@ The generator takes a plain description (:class:`KernelSpec`) built by
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -113,39 +114,95 @@ def group_entries(spec: KernelSpec, g: Group) -> list[int]:
     return [base, base + 1]
 
 
+def group_freq(spec: KernelSpec, g: Group) -> float:
+    """Frequency of group ``g``'s fundamental angle per motor rpm [Hz/rpm]."""
+    kind, j = g
+    if kind == "stage":
+        return spec.stage_freq_per_rpm[j]
+    if kind == "channel":
+        return spec.channel_freq_per_rpm[j]
+    # harmonic j + 1 of the pick-passing angle P * phi_drum (channel 10 = carrier 4)
+    return spec.channel_freq_per_rpm[10] * spec.n_picks * (j + 1)
+
+
+def phase_lines(spec: KernelSpec, g: Group, time: str) -> list[str]:
+    """Lines setting ``th`` [rad], group ``g``'s fundamental angle at ``time`` [s], in
+    [0, 2 pi): the phase is formed in fp64 and reduced modulo one turn before the cast,
+    so that the angle keeps its precision however long the run (needs ``two_pi``)."""
+    return [
+        f"    x = rpm0 * wp.float64({group_freq(spec, g)!r}) * {time}",
+        "    x = x - wp.floor(x)",
+        "    th = REAL(two_pi * x)",
+    ]
+
+
+def sincos_turns_lines(name: str, real: str, terms: int) -> list[str]:
+    """A ``@wp.func`` ``name(x: wp.float64) -> (sin, cos)`` of the angle 2 pi x, x in
+    turns, computed in ``real`` ("wp.float32" or "wp.float64").
+
+    Why not ``wp.sin``/``wp.cos``: the library versions carry a Payne-Hanek path for
+    huge arguments (local-memory tables, many registers) that can never run here, as
+    the phase is reduced to [-1/2, 1/2] turn in fp64 first. Here: a quarter of the
+    reduced angle (|q| <= pi/4), its Taylor series to ``terms`` terms (5: error
+    ~2e-9, below fp32's ulp; 9: ~1e-19 for fp64), then the double-angle formulas twice.
+    """
+    L = ["@wp.func", f"def {name}(x: wp.float64):"]
+    L.append(f'    """sin and cos of 2 pi x ({real}); x in turns, any size."""')
+    L.append("    u = x - wp.round(x)")
+    L.append(f"    q = {real}(u * wp.float64(1.5707963267948966))")
+    L.append("    q2 = q * q")
+    # Horner forms of sin(q)/q and cos(q)
+    sin_c = [(-1) ** k / math.factorial(2 * k + 1) for k in range(terms)]
+    cos_c = [(-1) ** k / math.factorial(2 * k) for k in range(terms + 1)]
+
+    def horner(cs: list[float]) -> str:
+        expr = f"{real}({cs[-1]!r})"
+        for c in reversed(cs[:-1]):
+            expr = f"{real}({c!r}) + q2 * ({expr})"
+        return expr
+
+    L.append(f"    sn = q * ({horner(sin_c)})")
+    L.append(f"    cn = {horner(cos_c)}")
+    for _ in range(2):
+        L.append(f"    s2 = {real}(2.0) * sn * cn")
+        L.append("    cn = cn * cn - sn * sn")
+        L.append("    sn = s2")
+    L += ["    return sn, cn", "", ""]
+    return L
+
+
+def fill_group_lines(spec: KernelSpec, g: Group, target: Callable[[int], str]) -> list[str]:
+    """Lines setting ``target(q)`` (an assignable expression) for every trig entry q of
+    group ``g`` from ``s1`` and ``c1``, the sine and cosine of its fundamental (a
+    stage's harmonics 2 and 3 by the angle-sum formulas)."""
+    idx = group_entries(spec, g)
+    if g[0] != "stage":
+        return [f"    {target(idx[0])} = s1", f"    {target(idx[1])} = c1"]
+    L = [
+        "    s2 = REAL(2.0) * s1 * c1",
+        "    c2 = c1 * c1 - s1 * s1",
+        "    s3 = s2 * c1 + c2 * s1",
+        "    c3 = c2 * c1 - s2 * s1",
+    ]
+    for q, name in enumerate(("s1", "c1", "s2", "c2", "s3", "c3")):
+        L.append(f"    {target(idx[q])} = {name}")
+    return L
+
+
 def excitation_lines(
     spec: KernelSpec, groups: list[Group], slot: Callable[[int], int]
 ) -> list[str]:
-    """Body lines filling ``tr[slot(g)]`` for every trig entry g of ``groups``.
-
-    Phases are formed in fp64 and reduced modulo one turn before the fp32 sin/cos, so
-    that the angle keeps its precision however long the run.
-    """
+    """Body lines filling ``tr[slot(g)]`` for every trig entry g of ``groups`` at time
+    ``t`` (sin/cos of each fundamental formed here)."""
     L = ["    two_pi = wp.float64(6.283185307179586)"]
-    a = L.append
-    for kind, j in groups:
-        if kind == "stage":
-            freq = spec.stage_freq_per_rpm[j]
-        elif kind == "channel":
-            freq = spec.channel_freq_per_rpm[j]
-        else:  # harmonic j + 1 of the pick-passing angle P * phi_drum (channel 10 = carrier 4)
-            freq = spec.channel_freq_per_rpm[10] * spec.n_picks * (j + 1)
-        a(f"    x = rpm0 * wp.float64({freq!r}) * t")
-        a("    x = x - wp.floor(x)")
-        a("    th = REAL(two_pi * x)")
-        idx = group_entries(spec, (kind, j))
-        if kind == "stage":
-            a("    s1 = wp.sin(th)")
-            a("    c1 = wp.cos(th)")
-            a("    s2 = REAL(2.0) * s1 * c1")
-            a("    c2 = c1 * c1 - s1 * s1")
-            a("    s3 = s2 * c1 + c2 * s1")
-            a("    c3 = c2 * c1 - s2 * s1")
-            for q, name in enumerate(("s1", "c1", "s2", "c2", "s3", "c3")):
-                a(f"    tr[{slot(idx[q])}] = {name}")
+    for g in groups:
+        L += phase_lines(spec, g, "t")
+        if g[0] == "stage":
+            L += ["    s1 = wp.sin(th)", "    c1 = wp.cos(th)"]
+            L += fill_group_lines(spec, g, lambda q: f"tr[{slot(q)}]")
         else:
-            a(f"    tr[{slot(idx[0])}] = wp.sin(th)")
-            a(f"    tr[{slot(idx[1])}] = wp.cos(th)")
+            idx = group_entries(spec, g)
+            L += [f"    tr[{slot(idx[0])}] = wp.sin(th)", f"    tr[{slot(idx[1])}] = wp.cos(th)"]
     return L
 
 

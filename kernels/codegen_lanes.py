@@ -41,11 +41,14 @@ from .codegen import (
     element_lines,
     excitation_groups,
     excitation_lines,
+    fill_group_lines,
     group_entries,
+    group_freq,
     kernel_signature_lines,
     lsc_lines,
     relative_accel_expr,
     scalar_stat_lines,
+    sincos_turns_lines,
     speed_rate_expr,
 )
 
@@ -136,8 +139,15 @@ def partition(spec: KernelSpec, lanes: int, balance: str = "contiguous") -> Lane
             dof_lane[d] = ln
             load[ln] += cost[d]
             n_entries[ln] += entries[d]
+    elif balance == "even":
+        # contiguous groups with the state entries per lane capped near n_state / lanes
+        # (the largest lane sizes every lane's vectors and tiles) and, within that cap,
+        # the work as even as a contiguous split allows: the smallest work bound for
+        # which a greedy left-to-right split fits in ``lanes`` groups
+        cap = -(-spec.n_state // lanes) + 1
+        dof_lane = _even_split(cost, entries, lanes, cap)
     else:
-        raise ValueError(f"balance must be 'contiguous' or 'lpt', got {balance!r}")
+        raise ValueError(f"balance must be 'contiguous', 'even' or 'lpt', got {balance!r}")
     # every lane must own something
     for ln in range(lanes):
         if ln not in dof_lane:
@@ -162,6 +172,36 @@ def partition(spec: KernelSpec, lanes: int, balance: str = "contiguous") -> Lane
         lane_e=lane_e,
         lane_c4=dof_lane[spec.c4_u],
     )
+
+
+def _even_split(cost: list[float], entries: list[int], lanes: int, cap: int) -> list[int]:
+    """Lane of each DOF: contiguous groups of at most ``cap`` state entries each, the
+    largest group's work as small as a greedy split allows (bisection on the bound)."""
+
+    def greedy(bound: float) -> list[int] | None:
+        out, ln, work, n = [], 0, 0.0, 0
+        for c, e in zip(cost, entries, strict=True):
+            if n and (work + c > bound or n + e > cap):
+                ln, work, n = ln + 1, 0.0, 0
+            if ln >= lanes:
+                return None
+            out.append(ln)
+            work += c
+            n += e
+        return out
+
+    lo, hi = 0.0, sum(cost)
+    best = greedy(hi)
+    if best is None:
+        raise ValueError(f"{sum(entries)} state entries do not fit {lanes} lanes of {cap}")
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        g = greedy(mid)
+        if g is None:
+            lo = mid
+        else:
+            hi, best = mid, g
+    return best
 
 
 def _lane_groups(spec: KernelSpec, part: LanePartition, ln: int) -> list:
@@ -197,6 +237,51 @@ def _lane_dispatch(lanes: int, name: str, sig: str, ret: str, call: str, default
     return L
 
 
+def _rotation_funcs(
+    spec: KernelSpec, ln: int, groups: list, slot: dict[int, int], n_base: int, tb_type: str
+) -> list[str]:
+    """Lane ``ln``'s three excitation functions in the rotation form (``rotate``)."""
+    L = ["@wp.func", f"def rotation_{ln}(rpm0: wp.float64, dt: wp.float64) -> VecB:"]
+    L.append(f'    """cos, sin of half a step dt/2 [s] of each angle lane {ln} needs (fp64)."""')
+    L += ["    h = wp.float64(0.5) * dt", "    r = VecB()"]
+    for q, g in enumerate(groups):
+        L += [
+            f"    sn, cn = sincos_turns64(rpm0 * wp.float64({group_freq(spec, g)!r}) * h)",
+            f"    r[{2 * q}] = REAL(cn)",
+            f"    r[{2 * q + 1}] = REAL(sn)",
+        ]
+    L += ["    return r", "", ""]
+    L += ["@wp.func", f"def excitation_base_{ln}(t: wp.float64, rpm0: wp.float64) -> VecB:"]
+    L.append(f'    """sin, cos of the fundamental of each angle lane {ln} needs at t [s]."""')
+    L += ["    b = VecB()"]
+    for q, g in enumerate(groups):
+        L += [
+            f"    sn, cn = sincos_turns(rpm0 * wp.float64({group_freq(spec, g)!r}) * t)",
+            f"    b[{2 * q}] = sn",
+            f"    b[{2 * q + 1}] = cn",
+        ]
+    L += ["    return b", "", ""]
+    return L
+
+
+def _rotated_group_lines(spec: KernelSpec, g, q: int, slot: dict[int, int]) -> list[str]:
+    """Lines setting the locals ``tr<slot>`` of group ``g`` (row pair ``q`` of the lane's
+    TB/TR tiles) at the stage time t + cs dt, cs in {0, 1/2, 1}: the step-start sine and
+    cosine rotated by cs dt (needs ``half``, ``full``, ``col``). Written just before the
+    first element that uses them, so that they are live no longer than needed."""
+    L = [
+        f"    cd = TR[{2 * q}, col]",
+        f"    sd = TR[{2 * q + 1}, col]",
+        "    cr = wp.where(full, cd * cd - sd * sd, wp.where(half, cd, REAL(1.0)))",
+        "    sr = wp.where(full, REAL(2.0) * sd * cd, wp.where(half, sd, REAL(0.0)))",
+        f"    sb = TB[{2 * q}, col]",
+        f"    cb = TB[{2 * q + 1}, col]",
+        "    s1 = sb * cr + cb * sr",
+        "    c1 = cb * cr - sb * sr",
+    ]
+    return L + fill_group_lines(spec, g, lambda e: f"tr{slot[e]}")
+
+
 def generate_lane_source(
     spec: KernelSpec,
     precision: str,
@@ -204,6 +289,10 @@ def generate_lane_source(
     max_registers: int | None = None,
     shared_own: bool = True,
     balance: str = "contiguous",
+    rotate: bool = False,
+    acc_shared: bool = False,
+    y_shared: bool = False,
+    lazy: bool = False,
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
@@ -212,6 +301,17 @@ def generate_lane_source(
     reads its own stage coordinates and forces back from the shared tiles too, so that
     neither the stage vector nor the force vector stays in registers after its exchange.
     ``balance``: how :func:`partition` splits the DOFs.
+
+    ``rotate``: each excitation angle's sine and cosine are formed once per step, at
+    its start (fp64 phase as always), and carried to a stage's time t + c dt by a
+    rotation with per-instance constants cos/sin(omega dt / 2) formed once per launch
+    (fp64, then cast); both live in shared memory, not registers. Re-anchored at
+    every step, so the error does not grow (a few ulp). Valid for stage times
+    c in {0, 1/2, 1} (classical RK4; :class:`~warp_scsg.kernels.rk4.BatchedRK4` checks).
+    ``acc_shared`` / ``y_shared``: the RK accumulator / the step's start state live in
+    a shared tile (each thread its own column) instead of registers, so that neither is
+    live in registers through the force phase. ``lazy``: an element's coordinates are
+    read from the exchange tile just before it (not all at the top of the force phase).
     """
     if precision not in ("fp32", "fp64"):
         raise ValueError(f"precision must be 'fp32' or 'fp64', got {precision!r}")
@@ -232,6 +332,8 @@ def generate_lane_source(
         entries = [x for g in groups[ln] for x in group_entries(spec, g)]
         slots.append({g: q for q, g in enumerate(entries)})
     n_trig = max(max(len(s) for s in slots), 1)
+    # rotation form: two rows (sin, cos of the fundamental) per group of a lane
+    n_base = 2 * max(max(len(g) for g in groups), 1)
     ro = spec.ro_u
 
     def col(ln: int) -> str:
@@ -251,6 +353,10 @@ def generate_lane_source(
     def own_row(q: int, me: int) -> str:
         """Row ``q`` of lane ``me``'s own force vector."""
         return f"T2[{q}, {col(me)}]" if shared_own else f"fvec[{q}]"
+
+    def y_expr(q: int, me: int) -> str:
+        """Entry ``q`` of lane ``me``'s step-start state."""
+        return f"TY[{q}, {col(me)}]" if y_shared else f"y[{q}]"
 
     def td_expr(me: int) -> str:
         return own_row(R_TD, me) if me == part.lane_c4 else f"T2[{R_TD}, {col(part.lane_c4)}]"
@@ -275,6 +381,8 @@ def generate_lane_source(
     a(f"VecP = wp.types.vector(length={P1}, dtype=REAL)")
     a(f"VecF = wp.types.vector(length={P2}, dtype=REAL)")
     a(f"VecT = wp.types.vector(length={n_trig}, dtype=REAL)")
+    if rotate:
+        a(f"VecB = wp.types.vector(length={n_base}, dtype=REAL)")
     a("")
     a("")
     params = ", ".join(
@@ -284,12 +392,19 @@ def generate_lane_source(
     args = ", ".join(INPUT_NAMES)
     t1_type = f"wp.tile(dtype=REAL, shape=({P1}, BLOCK))"
     t2_type = f"wp.tile(dtype=REAL, shape=({P2}, BLOCK))"
+    tb_type = f"wp.tile(dtype=REAL, shape=({n_base}, BLOCK))"
+    # how the forces get the excitation: its values, or the tiles to rotate them from
+    ex_sig = f"TB: {tb_type}, TR: {tb_type}, cs: REAL" if rotate else "tr: VecT"
+    ex_call = "TB, TR, cs" if rotate else "tr"
     two_pi = 6.283185307179586
     rpm_per_omega = 60.0 / two_pi
     incident: dict[int, list[tuple[int, float]]] = {}
     for e, (dofs, coef) in enumerate(zip(spec.el_dofs, spec.el_coef, strict=True)):
         for d, cf in zip(dofs, coef, strict=True):
             incident.setdefault(d, []).append((e, cf))
+    if rotate:
+        L += sincos_turns_lines("sincos_turns64", "wp.float64", 9)
+        L += sincos_turns_lines("sincos_turns", "REAL", 5 if precision == "fp32" else 9)
     for ln in range(lanes):
         # ---- state rows of this lane
         a("@wp.func")
@@ -300,19 +415,22 @@ def generate_lane_source(
         a("")
         a("")
         # ---- excitation angles this lane needs
-        a("@wp.func")
-        a(f"def excitation_{ln}(t: wp.float64, rpm0: wp.float64) -> VecT:")
-        a(f'    """sin/cos of the excitation angles lane {ln} needs at time t [s]."""')
-        a("    tr = VecT()")
-        if groups[ln]:
-            L.extend(excitation_lines(spec, groups[ln], lambda g, s=slots[ln]: s[g]))
-        a("    return tr")
-        a("")
-        a("")
+        if rotate:
+            L.extend(_rotation_funcs(spec, ln, groups[ln], slots[ln], n_base, tb_type))
+        else:
+            a("@wp.func")
+            a(f"def excitation_{ln}(t: wp.float64, rpm0: wp.float64) -> VecT:")
+            a(f'    """sin/cos of the excitation angles lane {ln} needs at time t [s]."""')
+            a("    tr = VecT()")
+            if groups[ln]:
+                L.extend(excitation_lines(spec, groups[ln], lambda g, s=slots[ln]: s[g]))
+            a("    return tr")
+            a("")
+            a("")
         # ---- phase 1 of a stage: element forces of this lane
         a("@wp.func")
         a(
-            f"def forces_{ln}(ys: VecP, T1: {t1_type}, slot: int, tr: VecT, om0: REAL, i: int, {params}) -> VecF:"
+            f"def forces_{ln}(ys: VecP, T1: {t1_type}, slot: int, {ex_sig}, om0: REAL, i: int, {params}) -> VecF:"
         )
         a(
             f'    """Lane {ln}: forces [N] of its elements, then max |mesh deflection| [m], the sum of'
@@ -324,10 +442,20 @@ def generate_lane_source(
             a(f"    i_{arr} = wp.min(i, {arr}.shape[1] - 1)")
         els = part.elements[ln]
         need_dofs = sorted({d for e in els for d in spec.el_dofs[e] if d != ro})
-        for d in need_dofs:
-            j = state_of[d]
-            a(f"    w{d} = {state_expr(j, ln)}")
-            a(f"    v{d} = {state_expr(nw + j, ln)}")
+        loaded: set[int] = set()
+
+        def coordinates(dofs: list[int], ln: int = ln, loaded: set[int] = loaded) -> None:
+            """Read the coordinates of ``dofs`` not read yet."""
+            for d in dofs:
+                if d == ro or d in loaded:
+                    continue
+                j = state_of[d]
+                a(f"    w{d} = {state_expr(j, ln)}")
+                a(f"    v{d} = {state_expr(nw + j, ln)}")
+                loaded.add(d)
+
+        if not lazy:
+            coordinates(need_dofs)
         a("    bs = bearing_scale[0, i_bearing_scale]")
         stages = sorted({spec.mesh_stage[spec.el_mesh[e]] for e in els if spec.el_mesh[e] >= 0})
         chans = sorted(
@@ -338,8 +466,29 @@ def generate_lane_source(
         for c in chans:
             a(f"    omc{c} = om0 * {_lit(two_pi * spec.channel_freq_per_rpm[c] * rpm_per_omega)}")
         a("    dmax = REAL(0.0)")
+        if rotate:
+            a(f"    col = {col(ln)}")
+            a("    half = cs > REAL(0.25)")
+            a("    full = cs > REAL(0.75)")
+        done: set = set()
+
+        def trig_of(g: int, sl: dict[int, int] = slots[ln]) -> str:
+            return f"tr{sl[g]}" if rotate else f"tr[{sl[g]}]"
+
+        def rotated(needed: list, ln: int = ln, done: set = done) -> None:
+            for g in needed:
+                if rotate and g not in done:
+                    L.extend(_rotated_group_lines(spec, g, groups[ln].index(g), slots[ln]))
+                    done.add(g)
+
         for e in els:
-            L.extend(element_lines(spec, e, lambda g, sl=slots[ln]: f"tr[{sl[g]}]"))
+            m = spec.el_mesh[e]
+            if m >= 0:
+                stage = [("stage", spec.mesh_stage[m])]
+                rotated(stage + [("channel", c) for c in spec.mesh_channels[m]])
+            if lazy:
+                coordinates(list(spec.el_dofs[e]))
+            L.extend(element_lines(spec, e, trig_of))
             a(f"    F{e} = F")
             if spec.el_mesh[e] >= 0:
                 a("    dmax = wp.max(dmax, wp.abs(d))")
@@ -354,7 +503,8 @@ def generate_lane_source(
             te_v = "te"
             dcs = [current_rate_expr(spec, r) for r in range(4)]
         if ln == part.lane_c4:
-            a(drum_torque_line(spec, lambda g, sl=slots[ln]: f"tr[{sl[g]}]"))
+            rotated([("drum", h) for h in range(spec.drum_harmonics)])
+            a(drum_torque_line(spec, trig_of))
             td_v = "td"
         vals = [f"F{e}" for e in els] + ["REAL(0.0)"] * (FE - len(els))
         vals += ["dmax", "ysum", te_v, td_v, *dcs]
@@ -402,18 +552,53 @@ def generate_lane_source(
             "VecP()",
         )
     )
-    L.extend(
-        _lane_dispatch(
-            lanes, "excitation", "t: wp.float64, rpm0: wp.float64", "VecT", "t, rpm0", "VecT()"
+    if rotate:
+        L.extend(
+            _lane_dispatch(
+                lanes,
+                "rotation",
+                "rpm0: wp.float64, dt: wp.float64",
+                "VecB",
+                "rpm0, dt",
+                "VecB()",
+            )
         )
+        L.extend(
+            _lane_dispatch(
+                lanes,
+                "excitation_base",
+                "t: wp.float64, rpm0: wp.float64",
+                "VecB",
+                "t, rpm0",
+                "VecB()",
+            )
+        )
+    else:
+        L.extend(
+            _lane_dispatch(
+                lanes, "excitation", "t: wp.float64, rpm0: wp.float64", "VecT", "t, rpm0", "VecT()"
+            )
+        )
+    own_vals = ", ".join(f"T[{q}, col]" for q in range(P1))
+    L += (
+        []
+        if not (acc_shared or y_shared)
+        else [
+            "@wp.func",
+            f"def own_column(T: {t1_type}, col: int) -> VecP:",
+            '    """A thread\'s own column of a (P, BLOCK) shared tile, as a vector."""',
+            f"    return VecP({own_vals})",
+            "",
+            "",
+        ]
     )
     L.extend(
         _lane_dispatch(
             lanes,
             "forces",
-            f"ys: VecP, T1: {t1_type}, slot: int, tr: VecT, om0: REAL, i: int, {params}",
+            f"ys: VecP, T1: {t1_type}, slot: int, {ex_sig}, om0: REAL, i: int, {params}",
             "VecF",
-            f"ys, T1, slot, tr, om0, i, {args}",
+            f"ys, T1, slot, {ex_call}, om0, i, {args}",
             "VecF()",
         )
     )
@@ -440,7 +625,16 @@ def generate_lane_source(
     a("    i = wp.min(inst, n_inst - 1)")
     a(f"    T1 = wp.tile_zeros(shape=({P1}, BLOCK), dtype=REAL, storage='shared')")
     a(f"    T2 = wp.tile_zeros(shape=({P2}, BLOCK), dtype=REAL, storage='shared')")
-    a("    y = load_state(lane, state, i)")
+    if y_shared:
+        a(f"    TY = wp.tile_zeros(shape=({P1}, BLOCK), dtype=REAL, storage='shared')")
+        a("    wp.tile_assign(TY, wp.tile(load_state(lane, state, i)), offset=(0, 0))")
+    else:
+        a("    y = load_state(lane, state, i)")
+    if acc_shared:
+        a(f"    TA = wp.tile_zeros(shape=({P1}, BLOCK), dtype=REAL, storage='shared')")
+    if rotate:
+        a(f"    TB = wp.tile_zeros(shape=({n_base}, BLOCK), dtype=REAL, storage='shared')")
+        a(f"    TR = wp.tile_zeros(shape=({n_base}, BLOCK), dtype=REAL, storage='shared')")
     a("    st0 = status[i]")
     a("    st = st0")
     a("    if not valid:")
@@ -450,23 +644,36 @@ def generate_lane_source(
     a("    hslot = hist_slot[i]")
     a("    rdt = REAL(dt)")
     a("    fstep = wp.int64(-1)")
+    if rotate:
+        a("    # per-instance rotation by half a step of every excitation angle, once")
+        a("    wp.tile_assign(TR, wp.tile(rotation(lane, rpm0, dt)), offset=(0, 0))")
     a("    k = VecP()")
-    a("    acc = VecP()")
+    if not acc_shared:
+        a("    acc = VecP()")
     a("    for step in range(step_begin, step_end):")
     a("        t = wp.float64(step) * dt")
+    if rotate:
+        a("        wp.tile_assign(TB, wp.tile(excitation_base(lane, t, rpm0)), offset=(0, 0))")
     a("        # classical RK4 in its low-storage form, as in the one-thread kernel; no vector")
     a("        # is assigned inside a branch (see _lane_dispatch)")
     a("        for rk in range(n_stages):")
     a("            cs = rk_c[rk]")
-    a("            ys = y + (cs * rdt) * k")
+    y_now = "own_column(TY, tid)" if y_shared else "y"
+    a(f"            ys = {y_now} + (cs * rdt) * k")
     a("            # exchange 1: stage coordinates")
     a("            wp.tile_assign(T1, wp.tile(ys), offset=(0, 0))")
-    a("            tr = excitation(lane, t + wp.float64(cs) * dt, rpm0)")
-    a(f"            fvec = forces(lane, ys, T1, slot, tr, om0, i, {args})")
+    if not rotate:
+        a("            tr = excitation(lane, t + wp.float64(cs) * dt, rpm0)")
+    a(f"            fvec = forces(lane, ys, T1, slot, {ex_call}, om0, i, {args})")
     a("            # exchange 2: element forces and each lane's divergence measures")
     a("            wp.tile_assign(T2, wp.tile(fvec), offset=(0, 0))")
     a("            k = accelerations(lane, ys, fvec, T1, T2, slot)")
-    a("            acc = wp.where(rk == 0, rk_b[0] * k, acc + rk_b[rk] * k)")
+    if acc_shared:
+        a("            av = own_column(TA, tid)")
+        a("            av = wp.where(rk == 0, rk_b[0] * k, av + rk_b[rk] * k)")
+        a("            wp.tile_assign(TA, wp.tile(av), offset=(0, 0))")
+    else:
+        a("            acc = wp.where(rk == 0, rk_b[0] * k, acc + rk_b[rk] * k)")
     a("            if rk == 0 and st == 0:")
     ysum = " + ".join(f"T2[{R_YSUM}, {col(ln)}]" for ln in range(lanes))
     a(f"                ysum_all = {ysum}")
@@ -497,10 +704,10 @@ def generate_lane_source(
             B.extend(
                 scalar_stat_lines(
                     "inst",
-                    state_expr(n_st - 4, ln, "y"),
-                    state_expr(n_st - 3, ln, "y"),
+                    y_expr(part.local_row(n_st - 4)[1], ln),
+                    y_expr(part.local_row(n_st - 3)[1], ln),
                     te_expr(ln),
-                    state_expr(n_st - 5, ln, "y"),
+                    y_expr(part.local_row(n_st - 5)[1], ln),
                     td_expr(ln),
                 )
             )
@@ -522,7 +729,7 @@ def generate_lane_source(
         B = []
         b = B.append
         for q, row in enumerate(part.rows[ln]):
-            b(f"hist[hslot, r, {row}] = y[{q}]")
+            b(f"hist[hslot, r, {row}] = {y_expr(q, ln)}")
         for e in part.elements[ln]:
             m = spec.el_mesh[e]
             if m >= 0:
@@ -533,7 +740,13 @@ def generate_lane_source(
             b(f"hist[hslot, r, {n_st + 23}] = {td_expr(ln)}")
         L.extend(ind3 + "    " + x for x in B)
     a("        # a failed instance stays at the start of the step it failed in")
-    a("        y = wp.where(st == 0, y + rdt * acc, y)")
+    acc_now = "own_column(TA, tid)" if acc_shared else "acc"
+    if y_shared:
+        a("        yv = own_column(TY, tid)")
+        a(f"        yv = wp.where(st == 0, yv + rdt * {acc_now}, yv)")
+        a("        wp.tile_assign(TY, wp.tile(yv), offset=(0, 0))")
+    else:
+        a(f"        y = wp.where(st == 0, y + rdt * {acc_now}, y)")
     a("        if st > 0 and st0 == 0 and fstep < wp.int64(0):")
     a("            fstep = wp.int64(step)")
     a("    if valid:")
@@ -543,6 +756,6 @@ def generate_lane_source(
     for ln in range(lanes):
         a(f"        if lane == {ln}:")
         for q, row in enumerate(part.rows[ln]):
-            a(f"            state[{row}, inst] = y[{q}]")
+            a(f"            state[{row}, inst] = {y_expr(q, ln)}")
     a("")
     return "\n".join(L) + "\n"

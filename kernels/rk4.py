@@ -89,6 +89,16 @@ class KernelLayout:
     max_registers: int | None = None
     shared_own: bool = True
     balance: str = "contiguous"
+    rotate: bool = False
+    acc_shared: bool = False
+    y_shared: bool = False
+    lazy: bool = False
+
+    def __post_init__(self) -> None:
+        if self.lanes == 1 and (self.rotate or self.acc_shared or self.y_shared or self.lazy):
+            raise ValueError("rotate, acc_shared, y_shared, lazy are options of the lane layout")
+        if self.rotate and not set(RK4_C) <= {0.0, 0.5, 1.0}:
+            raise ValueError(f"rotate needs stage times c in {{0, 1/2, 1}}, not {RK4_C}")
 
     def module_name(self, spec: KernelSpec, precision: str) -> str:
         """Python module name of the generated kernel (Warp's cache folders start
@@ -98,13 +108,32 @@ class KernelLayout:
         regs = f"r{self.max_registers}" if self.max_registers else ""
         own = "" if self.shared_own else "v"
         bal = "" if self.balance == "contiguous" else self.balance
-        return f"scsg_rk4_l{self.lanes}{regs}{own}{bal}_{precision}_{spec.digest()}"
+        extra = "".join(
+            tag
+            for tag, on in (
+                ("rot", self.rotate),
+                ("acs", self.acc_shared),
+                ("ys", self.y_shared),
+                ("lz", self.lazy),
+            )
+            if on
+        )
+        return f"scsg_rk4_l{self.lanes}{regs}{own}{bal}{extra}_{precision}_{spec.digest()}"
 
     def source(self, spec: KernelSpec, precision: str) -> str:
         if self.lanes == 1:
             return generate_source(spec, precision)
         return generate_lane_source(
-            spec, precision, self.lanes, self.max_registers, self.shared_own, self.balance
+            spec,
+            precision,
+            self.lanes,
+            self.max_registers,
+            self.shared_own,
+            self.balance,
+            self.rotate,
+            self.acc_shared,
+            self.y_shared,
+            self.lazy,
         )
 
 
@@ -173,9 +202,10 @@ class BatchedRK4:
     one thread per instance (:mod:`codegen`);
     2..8 split each instance's state and forces over that many warps of a block
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
-    compute the same model. ``max_registers``, ``shared_own`` and ``balance`` are the
-    lane layout's knobs (:func:`codegen_lanes.generate_lane_source`). On the CPU the lane
-    layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``), for testing.
+    compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
+    ``acc_shared``, ``y_shared`` and ``lazy`` are the lane layout's knobs
+    (:func:`codegen_lanes.generate_lane_source`). On the CPU the lane layout runs as
+    cooperative fibers (``warp.config.enable_cpu_blocks``), for testing.
     """
 
     def __init__(
@@ -187,6 +217,10 @@ class BatchedRK4:
         max_registers: int | None = None,
         shared_own: bool = True,
         balance: str = "contiguous",
+        rotate: bool = False,
+        acc_shared: bool = False,
+        y_shared: bool = False,
+        lazy: bool = False,
     ):
         device = resolve_device(device)
         if lanes is None:
@@ -199,7 +233,9 @@ class BatchedRK4:
         self.device = device
         self.wp = _wp()
         t0 = time.perf_counter()
-        self.layout = KernelLayout(lanes, max_registers, shared_own, balance)
+        self.layout = KernelLayout(
+            lanes, max_registers, shared_own, balance, rotate, acc_shared, y_shared, lazy
+        )
         self.module = _load_module(spec, precision, self.layout)
         with self._cpu_blocks():
             self.wp.load_module(self.module, device=self.device)

@@ -13,6 +13,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -234,6 +235,7 @@ def simulate(
     cpu_workers: int | None = 1,
     chunk_steps: int = 20000,
     lanes: int | None = None,
+    layout_options: dict[str, Any] | None = None,
 ) -> SimulationResult:
     """Run every instance of ``inputs`` and return window statistics (docs/contracts.md).
 
@@ -242,7 +244,10 @@ def simulate(
     reference). ``cpu_workers``: processes for the Warp CPU path (None: one per usable core;
     worker processes are spawned, so a calling script needs an ``if __name__ ==
     "__main__":`` guard; the study runner and the CLI use every core). ``lanes``: threads
-    per instance of the Warp kernel (None: 4 on a GPU, 1 on the CPU; docs/gpu.md).
+    per instance of the Warp kernel (None: 4 on a GPU, 1 on the CPU; docs/gpu.md);
+    ``layout_options``: the lane layout's other knobs, passed to
+    :class:`~warp_scsg.kernels.rk4.BatchedRK4` (``max_registers``, ``balance``,
+    ``rotate``, ``acc_shared``, ``y_shared``, ``shared_own``; None: its defaults).
     """
     sim = params.simulation
     duration = sim.duration if duration is None else float(duration)
@@ -300,7 +305,14 @@ def simulate(
     dev = resolve_device(device)
     meta["device"] = dev
     workers = cpu_workers if cpu_workers is not None else _usable_cores()
-    if dev == "cpu" and workers > 1 and n > 1 and not hidx.size and lanes in (None, 1):
+    if (
+        dev == "cpu"
+        and workers > 1
+        and n > 1
+        and not hidx.size
+        and lanes in (None, 1)
+        and not layout_options
+    ):
         from ._shard import run_sharded
 
         return run_sharded(
@@ -316,7 +328,7 @@ def simulate(
             meta=meta,
         )
     spec = kernel_spec(model)
-    integ = BatchedRK4(spec, precision, dev, lanes=lanes)
+    integ = BatchedRK4(spec, precision, dev, lanes=lanes, **(layout_options or {}))
     meta["lanes"] = integ.lanes
     slots = np.full(n, -1, dtype=np.int32)
     slots[hidx] = np.arange(hidx.size)
