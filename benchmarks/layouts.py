@@ -14,6 +14,7 @@ Precompile here first (no GPU needed) with ``--precompile`` and carry ``.wpcache
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as _dt
 import json
 import os
@@ -29,30 +30,58 @@ from benchmarks.throughput import _pool, _wp, environment, slug, warp_rate
 _STATS = ("acc_mesh", "acc_scalar", "acc_lsc", "state")
 
 
+#: layout flags: name -> (knob, value); a knob not named keeps its default (None:
+#: ``LANE_DEFAULTS`` of warp_scsg.kernels.rk4)
+_FLAGS = {
+    "v": ("shared_own", False),
+    "contig": ("balance", "contiguous"),
+    "even": ("balance", "even"),
+    "lpt": ("balance", "lpt"),
+    "rot": ("rotate", True),
+    "norot": ("rotate", False),
+    "accs": ("acc_shared", True),
+    "noaccs": ("acc_shared", False),
+    "ys": ("y_shared", True),
+    "noys": ("y_shared", False),
+    "lazy": ("lazy", True),
+    "nolazy": ("lazy", False),
+}
+
+
 def _variant(text: str) -> dict[str, Any]:
-    """'L[:R[:flags]]': L lanes, at most R registers, flags joined by '+': 'v' (a lane
-    keeps its own stage and force vectors in registers), 'lpt' (balanced, non-contiguous
-    DOFs), 'even' (contiguous, state entries evened), 'rot' (excitation angles formed
-    once per step and rotated to the stage times), 'accs' / 'ys' (the RK accumulator /
-    step-start state in shared memory), 'lazy' (coordinates read just before use)."""
+    """'L[:R[:flags]]': L lanes, at most R registers, flags joined by '+' (``_FLAGS``):
+    'v' (a lane keeps its own stage and force vectors in registers), 'contig' / 'even' /
+    'lpt' (the DOF partition: contiguous by work, contiguous with the state entries
+    evened, balanced and scattered), 'rot' (excitation angles formed once per step and
+    rotated to the stage times), 'accs' / 'ys' (the RK accumulator / step-start state in
+    shared memory), 'lazy' (coordinates read just before use); 'no' + flag turns one
+    off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
+    before LANE_DEFAULTS."""
     parts = text.split(":")
-    flags = set(parts[2].split("+")) if len(parts) > 2 and parts[2] else set()
-    unknown = flags - {"v", "lpt", "even", "rot", "accs", "ys", "lazy"}
+    flags = [f for f in parts[2].split("+") if f] if len(parts) > 2 else []
+    unknown = sorted(set(flags) - set(_FLAGS))
     if unknown:
-        raise SystemExit(f"unknown layout flags {sorted(unknown)} in {text!r}")
-    return {
+        raise SystemExit(f"unknown layout flags {unknown} in {text!r} (known: {sorted(_FLAGS)})")
+    out: dict[str, Any] = {
         "lanes": int(parts[0]),
         "max_registers": int(parts[1]) if len(parts) > 1 and parts[1] else None,
-        "shared_own": "v" not in flags,
-        "balance": "lpt" if "lpt" in flags else "even" if "even" in flags else "contiguous",
-        "rotate": "rot" in flags,
-        "acc_shared": "accs" in flags,
-        "y_shared": "ys" in flags,
-        "lazy": "lazy" in flags,
     }
+    for f in flags:
+        knob, value = _FLAGS[f]
+        out[knob] = value
+    return out
+
+
+def _resolved(v: dict[str, Any]) -> dict[str, Any]:
+    """Every knob of the layout ``v`` names, defaults filled in."""
+    from warp_scsg.kernels.rk4 import KernelLayout
+
+    return dataclasses.asdict(KernelLayout(**v))
 
 
 def _label(v: dict[str, Any]) -> str:
+    """Short name of a resolved layout (a row of a result file; knobs a file predating
+    them lacks are read as off)."""
     out = f"lanes={v['lanes']}"
     if v["lanes"] > 1:
         out += "" if v.get("shared_own", True) else ",own-in-regs"
@@ -113,7 +142,7 @@ def main() -> None:
     params = ws.load_params()
     model = get_model(params)
     spec = kernel_spec(model)
-    variants = [_variant(v) for v in a.variants]
+    variants = [_resolved(_variant(v)) for v in a.variants]
     if a.precompile:
         for v in variants:
             t = time.perf_counter()

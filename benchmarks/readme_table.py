@@ -9,6 +9,7 @@ named with its card or CPU and date.
 from __future__ import annotations
 
 import argparse
+import datetime as _dt
 import json
 from pathlib import Path
 from typing import Any
@@ -219,38 +220,66 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
     return "\n".join(out)
 
 
-def render_layouts(results: Path) -> str:
-    """Table of the newest ``layouts_*.json`` (thread layouts of the kernel), or ''."""
+def _layout_label(v: dict[str, Any]) -> str:
+    """A layout row in words (knobs a file predating them lacks are read as off)."""
+    if v["lanes"] == 1:
+        return "one thread per instance"
+    words = [f"{v['lanes']} lanes"]
+    # files before the shared_own option measured own vectors in registers
+    if not v.get("shared_own", False):
+        words.append("own vectors in registers")
+    if v.get("balance", "contiguous") != "contiguous":
+        words.append(f"{v['balance']} partition")
+    for knob, text in (
+        ("rotate", "rotated excitation"),
+        ("acc_shared", "accumulator shared"),
+        ("y_shared", "state shared"),
+        ("lazy", "lazy reads"),
+    ):
+        if v.get(knob):
+            words.append(text)
+    if v.get("max_registers"):
+        words.append(f"at most {v['max_registers']} registers")
+    return ", ".join(words)
+
+
+def render_layouts(results: Path, window_s: float = 3600.0) -> str:
+    """Table of the newest ``layouts_*.json`` and those of the same card within
+    ``window_s`` before it (calls of one machine session, so comparable), or ''."""
     runs = [(p, _load(p)) for p in sorted(results.glob("layouts_*.json"))]
     runs = [(p, r) for p, r in runs if r]
     if not runs:
         return ""
-    p, r = max(runs, key=lambda pr: _date(pr[1]))
-    rows = r.get("variants", [])
-    sizes = [int(x["n"]) for x in rows[0].get("rates", [])] if rows else []
+    newest = max(runs, key=lambda pr: _date(pr[1]))[1]
+    t_new = _dt.datetime.fromisoformat(_date(newest))
+
+    def close(r: dict[str, Any]) -> bool:
+        dt = (t_new - _dt.datetime.fromisoformat(_date(r))).total_seconds()
+        return _card(r) == _card(newest) and 0 <= dt <= window_s
+
+    picked = sorted((pr for pr in runs if close(pr[1])), key=lambda pr: _date(pr[1]))
+    sizes = sorted({int(x["n"]) for _, r in picked for v in r["variants"] for x in v["rates"]})
     out = [
-        f"Kernel thread layouts, {_card(r)}, {_date(r)[:10]} (`python -m benchmarks.layouts`;"
-        " statistics checked against the first layout on 512 random instances):",
+        f"Kernel thread layouts, {_card(newest)}, {_date(newest)[:10]}"
+        " (`python -m benchmarks.layouts`; each call's statistics checked against its"
+        " first layout on 512 random instances; instance-steps/s):",
         "",
-        "| layout | registers | local B | " + " | ".join(f"N = {n:,}" for n in sizes) + " |",
-        "|---|---:|---:|" + "---:|" * len(sizes),
+        "| call (UTC) | layout | registers | local B | "
+        + " | ".join(f"N = {n:,}" for n in sizes)
+        + " |",
+        "|---|---|---:|---:|" + "---:|" * len(sizes),
     ]
-    for v in rows:
-        lab = "one thread per instance" if v["lanes"] == 1 else f"{v['lanes']} lanes"
-        # files before the shared_own option measured own vectors in registers
-        if v["lanes"] > 1 and not v.get("shared_own", False):
-            lab += ", own vectors in registers"
-        if v.get("balance", "contiguous") != "contiguous":
-            lab += f", {v['balance']} partition"
-        if v.get("max_registers"):
-            lab += f", at most {v['max_registers']} registers"
-        kp = v.get("kernel_properties", {})
-        rates = " | ".join(_fmt(x["instance_steps_per_s"]) for x in v.get("rates", []))
-        out.append(
-            f"| {lab} | {kp.get('register_count', '-')} | {kp.get('local_memory_size', '-')}"
-            f" | {rates} |"
-        )
-    out += ["", f"Source: `benchmarks/results/{p.name}`"]
+    for _, r in picked:
+        call = _date(r)[11:16]
+        for v in r.get("variants", []):
+            kp = v.get("kernel_properties", {})
+            by_n = {int(x["n"]): x["instance_steps_per_s"] for x in v.get("rates", [])}
+            rates = " | ".join(_fmt(by_n.get(n)) for n in sizes)
+            out.append(
+                f"| {call} | {_layout_label(v)} | {kp.get('register_count', '-')}"
+                f" | {kp.get('local_memory_size', '-')} | {rates} |"
+            )
+    out += ["", "Source: " + ", ".join(f"`benchmarks/results/{p.name}`" for p, _ in picked)]
     return "\n".join(out)
 
 

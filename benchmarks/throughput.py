@@ -39,6 +39,7 @@ not fit are skipped, and said so.
 
 import argparse
 import ast
+import dataclasses
 import datetime as _dt
 import functools
 import json
@@ -72,6 +73,7 @@ POOL = 1024
 _SM_REGS = 65536
 _SM_THREADS = 2048
 _SM_BLOCKS = 32
+_SM_SMEM = 228 * 1024  # shared memory a SM can give its blocks [B]
 _REG_ALLOC_UNIT = 256  # registers per warp allocation granule
 _BLOCK_DIM = 256  # Warp's default block size
 
@@ -330,7 +332,9 @@ def kernel_op_counts(model: Any, precision: str = "fp32") -> dict[str, Any]:
             "loaded once per launch; local-memory traffic is what ncu's figures show)",
         },
         "note": "source-level count of the one-thread kernel (the model's arithmetic; the "
-        "4-lane kernel adds shared-memory exchanges and forms some stage angles in two lanes): "
+        "default 4-lane kernel adds shared-memory exchanges, and forms each excitation angle "
+        "once per step with a polynomial sin/cos, then rotates it to the stage times, so "
+        "it does about a quarter of the sin/cos counted here): "
         "+ - * / of the generated rhs and excitation_angles "
         "(constants are folded by the compiler; accurate sinf is ~20-40 instructions each, "
         "not counted as FLOPs)",
@@ -421,15 +425,22 @@ def ceilings(device: str) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------ Warp kernel
-def occupancy(registers: int, local_bytes: int, block_dim: int = _BLOCK_DIM) -> dict[str, Any]:
-    """Theoretical occupancy of an sm_90 SM from the register count (no shared memory)."""
+def occupancy(
+    registers: int, local_bytes: int, block_dim: int = _BLOCK_DIM, shared_bytes: int = 0
+) -> dict[str, Any]:
+    """Theoretical occupancy of an sm_90 SM from the register count and the shared
+    memory a block uses [B] (228 KB a SM, 1 KB of it reserved per block)."""
     warps_per_block = math.ceil(block_dim / 32)
     regs_per_warp = math.ceil(max(registers, 1) * 32 / _REG_ALLOC_UNIT) * _REG_ALLOC_UNIT
     blocks_regs = _SM_REGS // (regs_per_warp * warps_per_block)
-    blocks = min(blocks_regs, _SM_THREADS // block_dim, _SM_BLOCKS)
+    blocks_smem = _SM_SMEM // (shared_bytes + 1024) if shared_bytes else _SM_BLOCKS
+    blocks = min(blocks_regs, blocks_smem, _SM_THREADS // block_dim, _SM_BLOCKS)
     threads = blocks * block_dim
     return {
         "block_dim": block_dim,
+        "shared_bytes_per_block": shared_bytes,
+        "blocks_per_sm_by_registers": blocks_regs,
+        "blocks_per_sm_by_shared": blocks_smem,
         "blocks_per_sm": blocks,
         "threads_per_sm": threads,
         "occupancy": threads / _SM_THREADS,
@@ -495,8 +506,12 @@ def kernel_properties(integ: Any, device: str) -> dict[str, Any]:
     # per lane otherwise
     block = _BLOCK_DIM if integ.lanes == 1 else 32 * integ.lanes
     props["occupancy_estimate"] = occupancy(
-        int(props.get("register_count", 0)), int(props.get("local_memory_size", 0)), block
+        int(props.get("register_count", 0)),
+        int(props.get("local_memory_size", 0)),
+        block,
+        integ.layout.shared_bytes(integ.spec, integ.precision),
     )
+    props["layout"] = dataclasses.asdict(integ.layout)
     return props
 
 

@@ -21,8 +21,17 @@ arithmetic is the one of :mod:`codegen` (same element, electrical and drum lines
 where values live changes. An instance that fails stops advancing but keeps taking
 part in the exchanges, since a barrier needs every thread of the block.
 
-Measured (H100, ``benchmarks/NOTES.md``): 4 lanes 1.84e8 instance-steps/s against
-1.25e8 for one thread per instance at N = 1e6; 2 and 8 lanes and register caps slower.
+Knobs of the layout (``generate_lane_source``; the launcher's defaults are
+``rk4.LANE_DEFAULTS``): the partition (``balance``), the excitation formed once per
+step and rotated to the stage times (``rotate``), the RK accumulator and the
+step-start state in shared tiles (``acc_shared``, ``y_shared``), coordinates read
+just before use (``lazy``).
+
+Measured (H100, fp32, ``benchmarks/NOTES.md``): the plain 4-lane layout 1.84e8
+instance-steps/s against 1.25e8 for one thread per instance at N = 1e6; with the
+partition evened, the excitation rotated, the accumulator shared and lazy reads (the
+default) 3.58e8 at N = 3e5 and 3.03e8 at N = 1e6; 2 and 8 lanes and register caps
+slower.
 """
 
 from __future__ import annotations
@@ -52,7 +61,7 @@ from .codegen import (
     speed_rate_expr,
 )
 
-__all__ = ["LanePartition", "partition", "generate_lane_source", "WARP_SIZE"]
+__all__ = ["LanePartition", "partition", "generate_lane_source", "tile_rows", "WARP_SIZE"]
 
 WARP_SIZE = 32
 
@@ -219,6 +228,30 @@ def _lane_groups(spec: KernelSpec, part: LanePartition, ln: int) -> list:
         base = TRIG_LAYOUT["drum"]
         need.update(range(base, base + 2 * spec.drum_harmonics))
     return [g for g in excitation_groups(spec) if set(group_entries(spec, g)) & need]
+
+
+def tile_rows(
+    spec: KernelSpec,
+    lanes: int,
+    balance: str = "contiguous",
+    rotate: bool = False,
+    acc_shared: bool = False,
+    y_shared: bool = False,
+) -> dict[str, int]:
+    """Rows of each shared-memory tile of the lane kernel (each ``32 * lanes`` columns
+    of the kernel's real): T1 stage state, T2 forces, TA accumulator, TY step-start
+    state, TB/TR excitation base and rotation (0 where the layout has none)."""
+    part = partition(spec, lanes, balance)
+    n_groups = max(len(_lane_groups(spec, part, ln)) for ln in range(lanes))
+    P1 = part.n_entries
+    return {
+        "T1": P1,
+        "T2": part.n_forces + 8,
+        "TA": P1 if acc_shared else 0,
+        "TY": P1 if y_shared else 0,
+        "TB": 2 * max(n_groups, 1) if rotate else 0,
+        "TR": 2 * max(n_groups, 1) if rotate else 0,
+    }
 
 
 def _lane_dispatch(lanes: int, name: str, sig: str, ret: str, call: str, default: str) -> list[str]:

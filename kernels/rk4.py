@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import INPUT_NAMES, KernelSpec, generate_source
-from .codegen_lanes import WARP_SIZE, generate_lane_source
+from .codegen_lanes import WARP_SIZE, generate_lane_source, tile_rows
 
 __all__ = [
     "BatchedRK4",
@@ -30,14 +30,16 @@ __all__ = [
     "resolve_device",
     "kernel_source_dir",
     "DEFAULT_LANES",
+    "LANE_DEFAULTS",
 ]
 
 _MODULES: dict[tuple[str, str], object] = {}
 
 #: threads per instance where the caller does not say: on a GPU the 4-lane layout
 #: (benchmarks/results/layouts_*T0650: 1.84e8 instance-steps/s against 1.25e8 for one
-#: thread per instance, H100, N = 1e6); on the CPU one thread per instance (the lane
-#: layout runs there as cooperative fibers, ~30x slower)
+#: thread per instance, H100, N = 1e6, before LANE_DEFAULTS; 2 and 8 lanes slower in
+#: T0555 and T0753); on the CPU one thread per instance (the lane layout runs there as
+#: cooperative fibers, ~30x slower)
 DEFAULT_LANES = {"cuda": 4, "cpu": 1}
 
 #: classical RK4 tableau, low-storage form: stage s evaluates at y + c_s dt k_(s-1)
@@ -81,22 +83,52 @@ def kernel_source_dir() -> Path:
     return p
 
 
+#: the lane layout's knobs where the caller leaves them None: the fastest combination
+#: measured (H100, fp32, benchmarks/results/layouts_*T0753.json: 3.58e8 instance-steps/s
+#: at N = 3e5 against 1.83e8 for the previous default, contiguous and none of these, in
+#: the T0748 call; benchmarks/NOTES.md)
+LANE_DEFAULTS = {
+    "balance": "even",
+    "rotate": True,
+    "acc_shared": True,
+    "y_shared": False,
+    "lazy": True,
+}
+#: what the one-thread layout is (it has none of the lane knobs)
+_ONE_THREAD = {
+    "balance": "contiguous",
+    "rotate": False,
+    "acc_shared": False,
+    "y_shared": False,
+    "lazy": False,
+}
+
+
 @dataclass(frozen=True)
 class KernelLayout:
-    """How the kernel maps instances onto threads (see :class:`BatchedRK4`)."""
+    """How the kernel maps instances onto threads (see :class:`BatchedRK4`).
+
+    A knob left None takes :data:`LANE_DEFAULTS` for a lane layout; the one-thread
+    layout (``lanes == 1``) refuses any lane knob set to something it is not.
+    """
 
     lanes: int = 1
     max_registers: int | None = None
     shared_own: bool = True
-    balance: str = "contiguous"
-    rotate: bool = False
-    acc_shared: bool = False
-    y_shared: bool = False
-    lazy: bool = False
+    balance: str | None = None
+    rotate: bool | None = None
+    acc_shared: bool | None = None
+    y_shared: bool | None = None
+    lazy: bool | None = None
 
     def __post_init__(self) -> None:
-        if self.lanes == 1 and (self.rotate or self.acc_shared or self.y_shared or self.lazy):
-            raise ValueError("rotate, acc_shared, y_shared, lazy are options of the lane layout")
+        fixed = _ONE_THREAD if self.lanes == 1 else LANE_DEFAULTS
+        for name, value in fixed.items():
+            given = getattr(self, name)
+            if given is None:
+                object.__setattr__(self, name, value)
+            elif self.lanes == 1 and given != value:
+                raise ValueError(f"{name}={given!r} is an option of the lane layout (lanes > 1)")
         if self.rotate and not set(RK4_C) <= {0.0, 0.5, 1.0}:
             raise ValueError(f"rotate needs stage times c in {{0, 1/2, 1}}, not {RK4_C}")
 
@@ -119,6 +151,16 @@ class KernelLayout:
             if on
         )
         return f"scsg_rk4_l{self.lanes}{regs}{own}{bal}{extra}_{precision}_{spec.digest()}"
+
+    def shared_bytes(self, spec: KernelSpec, precision: str) -> int:
+        """Shared memory a block of the kernel uses for its tiles [B] (0: one thread)."""
+        if self.lanes == 1:
+            return 0
+        rows = tile_rows(
+            spec, self.lanes, self.balance, self.rotate, self.acc_shared, self.y_shared
+        )
+        real = 4 if precision == "fp32" else 8
+        return sum(rows.values()) * WARP_SIZE * self.lanes * real
 
     def source(self, spec: KernelSpec, precision: str) -> str:
         if self.lanes == 1:
@@ -204,8 +246,9 @@ class BatchedRK4:
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
     compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
     ``acc_shared``, ``y_shared`` and ``lazy`` are the lane layout's knobs
-    (:func:`codegen_lanes.generate_lane_source`). On the CPU the lane layout runs as
-    cooperative fibers (``warp.config.enable_cpu_blocks``), for testing.
+    (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
+    CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
+    for testing.
     """
 
     def __init__(
@@ -216,11 +259,11 @@ class BatchedRK4:
         lanes: int | None = None,
         max_registers: int | None = None,
         shared_own: bool = True,
-        balance: str = "contiguous",
-        rotate: bool = False,
-        acc_shared: bool = False,
-        y_shared: bool = False,
-        lazy: bool = False,
+        balance: str | None = None,
+        rotate: bool | None = None,
+        acc_shared: bool | None = None,
+        y_shared: bool | None = None,
+        lazy: bool | None = None,
     ):
         device = resolve_device(device)
         if lanes is None:

@@ -9,7 +9,9 @@ import pytest
 
 import warp_scsg as ws
 from benchmarks.jax_peer import varied_inputs
+from warp_scsg.kernels.codegen import sincos_turns_lines
 from warp_scsg.kernels.codegen_lanes import generate_lane_source, partition
+from warp_scsg.kernels.rk4 import LANE_DEFAULTS, KernelLayout
 from warp_scsg.simulate import kernel_spec
 
 # 37 instances: one full block of 32 and a padded one
@@ -26,21 +28,42 @@ def inputs(params):
     return ws.InstanceInputs.from_dict(d)
 
 
-def _run(params, inputs, precision, lanes):
+#: the lane layout before LANE_DEFAULTS (kept selectable; benchmarks compare with it)
+PLAIN = {"balance": "contiguous", "rotate": False, "acc_shared": False, "lazy": False}
+
+
+def _run(params, inputs, precision, lanes, layout_options=None):
     return ws.simulate(
-        params, inputs, device="cpu", precision=precision, lanes=lanes, history=HIST, **KW
+        params,
+        inputs,
+        device="cpu",
+        precision=precision,
+        lanes=lanes,
+        history=HIST,
+        layout_options=layout_options,
+        **KW,
     )
 
 
 @pytest.fixture(scope="module")
-def fp64_pair(params, inputs):
-    return _run(params, inputs, "fp64", 1), _run(params, inputs, "fp64", 4)
+def fp64_one(params, inputs):
+    return _run(params, inputs, "fp64", 1)
 
 
-def test_partition_covers_everything_once(model):
+@pytest.fixture(scope="module", params=["default", "plain"])
+def fp64_pair(request, params, inputs, fp64_one):
+    """(one thread, 4 lanes) in fp64; 4 lanes in the default layout (LANE_DEFAULTS: the
+    excitation rotated, accumulator in shared memory, even partition, lazy reads) and in
+    the plain one (none of those)."""
+    opts = None if request.param == "default" else PLAIN
+    return fp64_one, _run(params, inputs, "fp64", 4, opts), opts
+
+
+@pytest.mark.parametrize("balance", ["contiguous", "even", "lpt"])
+def test_partition_covers_everything_once(model, balance):
     spec = kernel_spec(model)
     for lanes in (2, 4, 8):
-        p = partition(spec, lanes)
+        p = partition(spec, lanes, balance)
         rows = sorted(r for rr in p.rows for r in rr)
         assert rows == list(range(spec.n_state)), lanes
         els = sorted(e for ee in p.elements for e in ee)
@@ -51,15 +74,86 @@ def test_partition_covers_everything_once(model):
         # every planetary mesh goes with its planet
         for e, dofs in enumerate(spec.el_dofs):
             assert p.local_element(e)[0] == p.dof_lane[max(dofs)]
+        if balance == "even":
+            # contiguous, and no lane over ceil(n_state / lanes) + 1 entries
+            assert list(p.dof_lane) == sorted(p.dof_lane)
+            assert p.n_entries <= -(-spec.n_state // lanes) + 1, (lanes, p.n_entries)
     with pytest.raises(ValueError, match="lanes"):
         partition(spec, 0)
     with pytest.raises(ValueError, match="precision"):
         generate_lane_source(spec, "fp16", 4)
+    with pytest.raises(ValueError, match="balance"):
+        partition(spec, 4, "random")
+
+
+def test_layout_defaults_and_refusals():
+    lay = KernelLayout(4)
+    for k, v in LANE_DEFAULTS.items():
+        assert getattr(lay, k) == v, k
+    assert KernelLayout(4, rotate=False).rotate is False
+    one = KernelLayout(1)
+    assert (one.rotate, one.acc_shared, one.balance) == (False, False, "contiguous")
+    for bad in ({"rotate": True}, {"acc_shared": True}, {"balance": "even"}):
+        with pytest.raises(ValueError, match="option of the lane layout"):
+            KernelLayout(1, **bad)
+
+
+@pytest.mark.parametrize("precision, tol", [("fp32", 5e-7), ("fp64", 2e-15)])
+def test_sincos_turns_against_numpy(tmp_path, precision, tol):
+    """The rotation form's sin/cos of 2 pi x (x in turns, any size, phase reduced in
+    fp64) against NumPy, huge x included. fp32: the quarter angle's cast (half an ulp,
+    <= 4.7e-8 rad) grows x4 through the two doublings, so ~4e-7 absolute; wp.sin of the
+    fp32 angle in [0, 2 pi) the previous kernel used carries up to 2.4e-7 from its cast."""
+    import importlib.util
+    import sys
+
+    import warp as wp
+
+    real = "wp.float32" if precision == "fp32" else "wp.float64"
+    src = "\n".join(
+        [
+            "import warp as wp",
+            f"REAL = {real}",
+            *sincos_turns_lines("sct", "REAL", 5 if precision == "fp32" else 9),
+            "@wp.kernel",
+            "def k(x: wp.array(dtype=wp.float64), out: wp.array2d(dtype=REAL)):",
+            "    i = wp.tid()",
+            "    s, c = sct(x[i])",
+            "    out[0, i] = s",
+            "    out[1, i] = c",
+        ]
+    )
+    name = f"sct_test_{precision}"
+    path = tmp_path / f"{name}.py"
+    path.write_text(src + "\n")
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    rng = np.random.default_rng(3)
+    x = np.concatenate(
+        [
+            np.linspace(-1.0, 1.0, 4001),
+            rng.uniform(-1e6, 1e6, 2000),
+            [0.0, 0.25, 0.5, 0.125, -0.375, 12345.678],
+        ]
+    )
+    out = wp.zeros(
+        (2, x.size), dtype=wp.float32 if precision == "fp32" else wp.float64, device="cpu"
+    )
+    wp.launch(
+        mod.k, dim=x.size, inputs=[wp.array(x, dtype=wp.float64, device="cpu"), out], device="cpu"
+    )
+    got = out.numpy().astype(np.float64)
+    u = x - np.round(x)  # the same reduction; NumPy's sin of the reduced angle is exact enough
+    np.testing.assert_allclose(got[0], np.sin(2 * np.pi * u), rtol=0, atol=tol)
+    np.testing.assert_allclose(got[1], np.cos(2 * np.pi * u), rtol=0, atol=tol)
 
 
 def test_fp64_lanes_equal_one_thread(fp64_pair):
-    """Same model, same arithmetic up to the order of a few sums: fp64 agrees to 1e-10."""
-    one, four = fp64_pair
+    """Same model, same arithmetic up to the order of a few sums (and, rotated, the
+    excitation's sine and cosine to a few ulp): fp64 agrees to 1e-10."""
+    one, four, _ = fp64_pair
     assert four.meta["lanes"] == 4 and one.meta["lanes"] == 1
     ok = one.stats["status"] == 0
     assert ok.sum() == N - 1 and one.stats["status"][5] == 2
@@ -82,15 +176,16 @@ def test_fp64_lanes_equal_one_thread(fp64_pair):
 def test_failed_instance_is_frozen_where_it_failed(fp64_pair):
     """The diverged instance stops at the start of its failing step in both layouts,
     while its block-mates keep integrating."""
-    one, four = fp64_pair
+    one, four, _ = fp64_pair
     assert four.stats["status"][5] == 2
     assert four.stats["fail_step"][5] == one.stats["fail_step"][5] >= 0
     np.testing.assert_allclose(four.final_state[5], one.final_state[5], rtol=1e-9, atol=1e-13)
 
 
-def test_fp32_lanes_within_integrator_tolerances(params, inputs, fp64_pair):
-    ref = fp64_pair[0].stats
-    s = _run(params, inputs, "fp32", 4).stats
+@pytest.mark.parametrize("opts", [None, PLAIN], ids=["default", "plain"])
+def test_fp32_lanes_within_integrator_tolerances(params, inputs, fp64_one, opts):
+    ref = fp64_one.stats
+    s = _run(params, inputs, "fp32", 4, opts).stats
     ok = ref["status"] == 0
     assert np.array_equal(s["status"], ref["status"])
     for k in ("H_sp", "H_rp", "H_sp_mean", "H_rp_mean"):
@@ -101,7 +196,7 @@ def test_fp32_lanes_within_integrator_tolerances(params, inputs, fp64_pair):
 
 def test_lanes_resume_across_chunks(params, inputs, fp64_pair):
     """Chunked launches (state and accumulators carried between them) change nothing."""
-    one = fp64_pair[1]
+    _, one, opts = fp64_pair
     chunked = ws.simulate(
         params,
         inputs,
@@ -110,6 +205,7 @@ def test_lanes_resume_across_chunks(params, inputs, fp64_pair):
         lanes=4,
         history=HIST,
         chunk_steps=170,
+        layout_options=opts,
         **KW,
     )
     for k, v in one.stats.items():
