@@ -45,6 +45,8 @@ _FLAGS = {
     "noys": ("y_shared", False),
     "lazy": ("lazy", True),
     "nolazy": ("lazy", False),
+    "stats": ("stats_shared", True),
+    "nostats": ("stats_shared", False),
 }
 
 
@@ -54,7 +56,8 @@ def _variant(text: str) -> dict[str, Any]:
     'lpt' (the DOF partition: contiguous by work, contiguous with the state entries
     evened, balanced and scattered), 'rot' (excitation angles formed once per step and
     rotated to the stage times), 'accs' / 'ys' (the RK accumulator / step-start state in
-    shared memory), 'lazy' (coordinates read just before use); 'no' + flag turns one
+    shared memory), 'lazy' (coordinates read just before use), 'stats' (the per-step
+    statistics accumulated in shared memory during a launch); 'no' + flag turns one
     off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
     before LANE_DEFAULTS."""
     parts = text.split(":")
@@ -90,6 +93,7 @@ def _label(v: dict[str, Any]) -> str:
         out += ",acc-shared" if v.get("acc_shared") else ""
         out += ",y-shared" if v.get("y_shared") else ""
         out += ",lazy" if v.get("lazy") else ""
+        out += ",stats-shared" if v.get("stats_shared") else ""
     if v.get("max_registers"):
         out += f",maxreg={v['max_registers']}"
     return out

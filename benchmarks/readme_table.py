@@ -235,6 +235,7 @@ def _layout_label(v: dict[str, Any]) -> str:
         ("acc_shared", "accumulator shared"),
         ("y_shared", "state shared"),
         ("lazy", "lazy reads"),
+        ("stats_shared", "statistics shared"),
     ):
         if v.get(knob):
             words.append(text)

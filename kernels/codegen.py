@@ -356,6 +356,15 @@ def scalar_stat_lines(idx: str, ids: str, iqs: str, te: str, speed_dev: str, td:
     ]
 
 
+def lsc_rows(s: int) -> list[int]:
+    """Rows of ``acc_lsc`` that planetary stage ``s`` (0, 1) uses (see :func:`lsc_lines`)."""
+    return (
+        list(range(8 * s, 8 * s + 8))
+        + [16 + 2 * s, 17 + 2 * s, 20 + 2 * s, 21 + 2 * s]
+        + list(range(24 + 8 * s, 32 + 8 * s))
+    )
+
+
 def lsc_lines(spec: KernelSpec, s: int, fms: list[str], idx: str) -> list[str]:
     """Per-mesh-cycle load sharing of planetary stage ``s`` (0: stage 3, 1: stage 4).
 

@@ -36,6 +36,7 @@ slower.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 from .codegen import (
@@ -55,6 +56,7 @@ from .codegen import (
     group_freq,
     kernel_signature_lines,
     lsc_lines,
+    lsc_rows,
     relative_accel_expr,
     scalar_stat_lines,
     sincos_turns_lines,
@@ -230,6 +232,29 @@ def _lane_groups(spec: KernelSpec, part: LanePartition, ln: int) -> list:
     return [g for g in excitation_groups(spec) if set(group_entries(spec, g)) & need]
 
 
+def _lsc_lanes(lanes: int) -> list[int]:
+    """Lane that keeps the load-sharing statistics of planetary stage 0 and 1."""
+    return [(1 + s) % lanes for s in range(2)]
+
+
+def _stat_rows(spec: KernelSpec, part: LanePartition) -> list[list[tuple]]:
+    """Statistics each lane accumulates: ("mesh", m, k), k = 0 max, 1 sum, 2 sum of
+    squares (acc_mesh row 22 k + m), and ("lsc", r) (acc_lsc row r)."""
+    lsc_lane = _lsc_lanes(part.lanes)
+    out: list[list[tuple]] = []
+    for ln in range(part.lanes):
+        rows: list[tuple] = []
+        for e in part.elements[ln]:
+            m = spec.el_mesh[e]
+            if m >= 0:
+                rows += [("mesh", m, k) for k in range(3)]
+        for st_ in range(2):
+            if lsc_lane[st_] == ln:
+                rows += [("lsc", r) for r in lsc_rows(st_)]
+        out.append(rows)
+    return out
+
+
 def tile_rows(
     spec: KernelSpec,
     lanes: int,
@@ -237,10 +262,12 @@ def tile_rows(
     rotate: bool = False,
     acc_shared: bool = False,
     y_shared: bool = False,
+    stats_shared: bool = False,
 ) -> dict[str, int]:
     """Rows of each shared-memory tile of the lane kernel (each ``32 * lanes`` columns
     of the kernel's real): T1 stage state, T2 forces, TA accumulator, TY step-start
-    state, TB/TR excitation base and rotation (0 where the layout has none)."""
+    state, TB/TR excitation base and rotation, TS statistics (0 where the layout has
+    none)."""
     part = partition(spec, lanes, balance)
     n_groups = max(len(_lane_groups(spec, part, ln)) for ln in range(lanes))
     P1 = part.n_entries
@@ -251,6 +278,7 @@ def tile_rows(
         "TY": P1 if y_shared else 0,
         "TB": 2 * max(n_groups, 1) if rotate else 0,
         "TR": 2 * max(n_groups, 1) if rotate else 0,
+        "TS": max(max(len(r) for r in _stat_rows(spec, part)), 1) if stats_shared else 0,
     }
 
 
@@ -326,6 +354,7 @@ def generate_lane_source(
     acc_shared: bool = False,
     y_shared: bool = False,
     lazy: bool = False,
+    stats_shared: bool = False,
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
@@ -345,6 +374,11 @@ def generate_lane_source(
     a shared tile (each thread its own column) instead of registers, so that neither is
     live in registers through the force phase. ``lazy``: an element's coordinates are
     read from the exchange tile just before it (not all at the top of the force phase).
+    ``stats_shared``: the per-step statistics of the meshes (max, sum, sum of squares)
+    and of the load sharing (per-cycle maxima and LSC sums) live in a shared tile
+    during a launch, read from and written back to their global arrays once, instead of
+    a read-modify-write of global memory every step; the same arithmetic, so the same
+    numbers.
     """
     if precision not in ("fp32", "fp64"):
         raise ValueError(f"precision must be 'fp32' or 'fp64', got {precision!r}")
@@ -368,6 +402,45 @@ def generate_lane_source(
     # rotation form: two rows (sin, cos of the fundamental) per group of a lane
     n_base = 2 * max(max(len(g) for g in groups), 1)
     ro = spec.ro_u
+    lsc_lane = _lsc_lanes(lanes)
+    stat_rows = _stat_rows(spec, part)
+    n_stat = max(max(len(r) for r in stat_rows), 1)
+
+    def stat_global(key: tuple, idx: str) -> str:
+        if key[0] == "mesh":
+            return f"acc_mesh[{22 * key[2] + key[1]}, {idx}]"
+        return f"acc_lsc[{key[1]}, {idx}]"
+
+    def stat_ref(key: tuple, ln: int) -> str:
+        """What lane ``ln``'s update lines accumulate statistic ``key`` into: its global
+        entry, or (``stats_shared``) a local of the lane's ``stats`` function."""
+        if not stats_shared:
+            return stat_global(key, "inst")
+        return f"s{stat_rows[ln].index(key)}"
+
+    def stat_lines(ln: int) -> list[str]:
+        """Lane ``ln``'s per-step updates of its mesh and load-sharing statistics."""
+        B: list[str] = []
+        for e in part.elements[ln]:
+            m = spec.el_mesh[e]
+            if m < 0:
+                continue
+            B.append(f"F = {force_expr(e, ln)}")
+            mx, sm, sq = (stat_ref(("mesh", m, k), ln) for k in range(3))
+            B += [f"{mx} = wp.max({mx}, F)", f"{sm} = {sm} + F", f"{sq} = {sq} + F * F"]
+        for st_ in range(2):
+            if lsc_lane[st_] != ln:
+                continue
+            fms = [force_expr(spec.el_mesh.index(6 + st_ * 8 + q), ln) for q in range(8)]
+            B.extend(
+                re.sub(
+                    r"acc_lsc\[(\d+), inst\]",
+                    lambda mt, ln=ln: stat_ref(("lsc", int(mt.group(1))), ln),
+                    x,
+                )
+                for x in lsc_lines(spec, st_, fms, "inst")
+            )
+        return B
 
     def col(ln: int) -> str:
         return "slot" if ln == 0 else f"slot + {WARP_SIZE * ln}"
@@ -416,6 +489,8 @@ def generate_lane_source(
     a(f"VecT = wp.types.vector(length={n_trig}, dtype=REAL)")
     if rotate:
         a(f"VecB = wp.types.vector(length={n_base}, dtype=REAL)")
+    if stats_shared:
+        a(f"VecS = wp.types.vector(length={n_stat}, dtype=REAL)")
     a("")
     a("")
     params = ", ".join(
@@ -447,6 +522,17 @@ def generate_lane_source(
         a(f"    return VecP({', '.join(vals)})")
         a("")
         a("")
+        if stats_shared:
+            a("@wp.func")
+            a(
+                f"def load_stats_{ln}(acc_mesh: wp.array2d(dtype=REAL), "
+                "acc_lsc: wp.array2d(dtype=REAL), i: int) -> VecS:"
+            )
+            vals = [stat_global(key, "i") for key in stat_rows[ln]]
+            vals += ["REAL(0.0)"] * (n_stat - len(vals))
+            a(f"    return VecS({', '.join(vals)})")
+            a("")
+            a("")
         # ---- excitation angles this lane needs
         if rotate:
             L.extend(_rotation_funcs(spec, ln, groups[ln], slots[ln], n_base, tb_type))
@@ -585,6 +671,17 @@ def generate_lane_source(
             "VecP()",
         )
     )
+    if stats_shared:
+        L.extend(
+            _lane_dispatch(
+                lanes,
+                "load_stats",
+                "acc_mesh: wp.array2d(dtype=REAL), acc_lsc: wp.array2d(dtype=REAL), i: int",
+                "VecS",
+                "acc_mesh, acc_lsc, i",
+                "VecS()",
+            )
+        )
     if rotate:
         L.extend(
             _lane_dispatch(
@@ -645,6 +742,35 @@ def generate_lane_source(
             "VecP()",
         )
     )
+    if stats_shared:
+        ts_type = f"wp.tile(dtype=REAL, shape=({n_stat}, BLOCK))"
+        sig = (
+            f"TS: {ts_type}, T2: {t2_type}, slot: int, col: int, active: bool, "
+            "rpm0: wp.float64, t: wp.float64, inst: int, acc_cycle: wp.array2d(dtype=wp.int64)"
+        )
+        for ln in range(lanes):
+            a("@wp.func")
+            a(f"def stats_{ln}({sig}) -> VecS:")
+            a(f'    """Lane {ln}\'s statistics after this step (unchanged unless ``active``)."""')
+            for q in range(n_stat):
+                a(f"    s{q} = TS[{q}, col]")
+            body = stat_lines(ln)
+            if body:
+                a("    if active:")
+                L.extend("        " + x for x in body)
+            a(f"    return VecS({', '.join(f's{q}' for q in range(n_stat))})")
+            a("")
+            a("")
+        L.extend(
+            _lane_dispatch(
+                lanes,
+                "stats",
+                sig,
+                "VecS",
+                "TS, T2, slot, col, active, rpm0, t, inst, acc_cycle",
+                "VecS()",
+            )
+        )
     # ------------------------------------------------------------------ kernel
     L.extend(kernel_signature_lines(params))
     a("    # number of instances (the grid is padded to whole blocks of 32)")
@@ -665,6 +791,9 @@ def generate_lane_source(
         a("    y = load_state(lane, state, i)")
     if acc_shared:
         a(f"    TA = wp.tile_zeros(shape=({P1}, BLOCK), dtype=REAL, storage='shared')")
+    if stats_shared:
+        a(f"    TS = wp.tile_zeros(shape=({n_stat}, BLOCK), dtype=REAL, storage='shared')")
+        a("    wp.tile_assign(TS, wp.tile(load_stats(lane, acc_mesh, acc_lsc, i)), offset=(0, 0))")
     if rotate:
         a(f"    TB = wp.tile_zeros(shape=({n_base}, BLOCK), dtype=REAL, storage='shared')")
         a(f"    TR = wp.tile_zeros(shape=({n_base}, BLOCK), dtype=REAL, storage='shared')")
@@ -720,19 +849,10 @@ def generate_lane_source(
     a("                    st = wp.int32(2)")
     a("                if st == 0 and step >= window_step:")
     ind2 = "                    "
-    lsc_lane = [(1 + s) % lanes for s in range(2)]
     for ln in range(lanes):
         a(f"{ind2}if lane == {ln}:")
-        B: list[str] = []
+        B: list[str] = [] if stats_shared else stat_lines(ln)
         b = B.append
-        for e in part.elements[ln]:
-            m = spec.el_mesh[e]
-            if m < 0:
-                continue
-            b(f"F = {force_expr(e, ln)}")
-            b(f"acc_mesh[{m}, inst] = wp.max(acc_mesh[{m}, inst], F)")
-            b(f"acc_mesh[{22 + m}, inst] = acc_mesh[{22 + m}, inst] + F")
-            b(f"acc_mesh[{44 + m}, inst] = acc_mesh[{44 + m}, inst] + F * F")
         if ln == part.lane_e:
             B.extend(
                 scalar_stat_lines(
@@ -744,14 +864,17 @@ def generate_lane_source(
                     td_expr(ln),
                 )
             )
-        for s in range(2):
-            if lsc_lane[s] != ln:
-                continue
-            fms = [force_expr(spec.el_mesh.index(6 + s * 8 + q), ln) for q in range(8)]
-            B.extend(lsc_lines(spec, s, fms, "inst"))
         if not B:
             b("pass")
         L.extend(ind2 + "    " + x for x in B)
+    if stats_shared:
+        a("            if rk == 0:")
+        a("                # every thread takes part: a tile exchange is a block barrier")
+        a("                active = st == 0 and step >= window_step")
+        a(
+            "                wp.tile_assign(TS, wp.tile(stats(lane, TS, T2, slot, tid, active, "
+            "rpm0, t, inst, acc_cycle)), offset=(0, 0))"
+        )
     a("                if st == 0 and hslot >= 0 and hist_every > 0:")
     a("                    if step % hist_every == 0:")
     a("                        r = step // hist_every")
@@ -790,5 +913,8 @@ def generate_lane_source(
         a(f"        if lane == {ln}:")
         for q, row in enumerate(part.rows[ln]):
             a(f"            state[{row}, inst] = {y_expr(q, ln)}")
+        if stats_shared:
+            for q, key in enumerate(stat_rows[ln]):
+                a(f"            {stat_global(key, 'inst')} = TS[{q}, {col(ln)}]")
     a("")
     return "\n".join(L) + "\n"

@@ -93,6 +93,7 @@ LANE_DEFAULTS = {
     "acc_shared": True,
     "y_shared": False,
     "lazy": True,
+    "stats_shared": True,
 }
 #: what the one-thread layout is (it has none of the lane knobs)
 _ONE_THREAD = {
@@ -101,6 +102,7 @@ _ONE_THREAD = {
     "acc_shared": False,
     "y_shared": False,
     "lazy": False,
+    "stats_shared": False,
 }
 
 
@@ -120,6 +122,7 @@ class KernelLayout:
     acc_shared: bool | None = None
     y_shared: bool | None = None
     lazy: bool | None = None
+    stats_shared: bool | None = None
 
     def __post_init__(self) -> None:
         fixed = _ONE_THREAD if self.lanes == 1 else LANE_DEFAULTS
@@ -147,6 +150,7 @@ class KernelLayout:
                 ("acs", self.acc_shared),
                 ("ys", self.y_shared),
                 ("lz", self.lazy),
+                ("st", self.stats_shared),
             )
             if on
         )
@@ -157,7 +161,13 @@ class KernelLayout:
         if self.lanes == 1:
             return 0
         rows = tile_rows(
-            spec, self.lanes, self.balance, self.rotate, self.acc_shared, self.y_shared
+            spec,
+            self.lanes,
+            self.balance,
+            self.rotate,
+            self.acc_shared,
+            self.y_shared,
+            self.stats_shared,
         )
         real = 4 if precision == "fp32" else 8
         return sum(rows.values()) * WARP_SIZE * self.lanes * real
@@ -176,6 +186,7 @@ class KernelLayout:
             self.acc_shared,
             self.y_shared,
             self.lazy,
+            self.stats_shared,
         )
 
 
@@ -245,7 +256,7 @@ class BatchedRK4:
     2..8 split each instance's state and forces over that many warps of a block
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
     compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
-    ``acc_shared``, ``y_shared`` and ``lazy`` are the lane layout's knobs
+    ``acc_shared``, ``y_shared``, ``lazy`` and ``stats_shared`` are the lane layout's knobs
     (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
     CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
     for testing.
@@ -264,6 +275,7 @@ class BatchedRK4:
         acc_shared: bool | None = None,
         y_shared: bool | None = None,
         lazy: bool | None = None,
+        stats_shared: bool | None = None,
     ):
         device = resolve_device(device)
         if lanes is None:
@@ -277,7 +289,15 @@ class BatchedRK4:
         self.wp = _wp()
         t0 = time.perf_counter()
         self.layout = KernelLayout(
-            lanes, max_registers, shared_own, balance, rotate, acc_shared, y_shared, lazy
+            lanes,
+            max_registers,
+            shared_own,
+            balance,
+            rotate,
+            acc_shared,
+            y_shared,
+            lazy,
+            stats_shared,
         )
         self.module = _load_module(spec, precision, self.layout)
         with self._cpu_blocks():

@@ -29,7 +29,13 @@ def inputs(params):
 
 
 #: the lane layout before LANE_DEFAULTS (kept selectable; benchmarks compare with it)
-PLAIN = {"balance": "contiguous", "rotate": False, "acc_shared": False, "lazy": False}
+PLAIN = {
+    "balance": "contiguous",
+    "rotate": False,
+    "acc_shared": False,
+    "lazy": False,
+    "stats_shared": False,
+}
 
 
 def _run(params, inputs, precision, lanes, layout_options=None):
