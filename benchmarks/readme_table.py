@@ -45,6 +45,20 @@ def latest(results: Path) -> dict[str, tuple[Path, dict[str, Any]] | None]:
     return best
 
 
+def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """The newest GPU throughput run of each card, the H100 (the issue's target card)
+    first."""
+    best: dict[str, tuple[Path, dict[str, Any]]] = {}
+    for p in sorted(results.glob("throughput_*.json")):
+        r = _load(p)
+        if r is None or r.get("kind") != "gpu":
+            continue
+        card = _card(r)
+        if card not in best or _date(r) >= _date(best[card][1]):
+            best[card] = (p, r)
+    return [best[c] for c in sorted(best, key=lambda c: ("H100" not in c, c))]
+
+
 def _fmt(x: Any) -> str:
     if isinstance(x, int | float):
         if x == 0:
@@ -167,6 +181,8 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
         a("")
         facts = []
         kp = g.get("kernel_properties") or {}
+        if "layout" in kp:
+            facts.append(f"kernel layout: {_layout_label(kp['layout'])}")
         if "register_count" in kp:
             occ = kp.get("occupancy_estimate") or {}
             facts.append(
@@ -245,12 +261,16 @@ def _layout_label(v: dict[str, Any]) -> str:
 
 
 def render_layouts(results: Path, window_s: float = 3600.0) -> str:
-    """Table of the newest ``layouts_*.json`` and those of the same card within
+    """For each card, a table of its newest ``layouts_*.json`` and the ones within
     ``window_s`` before it (calls of one machine session, so comparable), or ''."""
     runs = [(p, _load(p)) for p in sorted(results.glob("layouts_*.json"))]
     runs = [(p, r) for p, r in runs if r]
-    if not runs:
-        return ""
+    cards = sorted({_card(r) for _, r in runs}, key=lambda c: ("H100" not in c, c))
+    tables = [_layouts_table([pr for pr in runs if _card(pr[1]) == c], window_s) for c in cards]
+    return "\n\n".join(tables)
+
+
+def _layouts_table(runs: list[tuple[Path, dict[str, Any]]], window_s: float) -> str:
     newest = max(runs, key=lambda pr: _date(pr[1]))[1]
     t_new = _dt.datetime.fromisoformat(_date(newest))
 
@@ -289,7 +309,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--results", default="benchmarks/results")
     a = ap.parse_args(argv)
     got = latest(Path(a.results))
-    print(render(got["gpu"], got["cpu"]))
+    gpus = latest_gpu_per_card(Path(a.results)) or [None]
+    for k, gpu in enumerate(gpus):
+        if k:
+            print()
+        # the CPU rows once, with the first (target) card's ratios
+        print(render(gpu, got["cpu"] if k == 0 else None))
     lay = render_layouts(Path(a.results))
     if lay:
         print()

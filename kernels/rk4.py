@@ -86,7 +86,8 @@ def kernel_source_dir() -> Path:
 #: the lane layout's knobs where the caller leaves them None: the fastest combination
 #: measured (H100, fp32, benchmarks/results/layouts_*T0753.json: 3.58e8 instance-steps/s
 #: at N = 3e5 against 1.83e8 for the previous default, contiguous and none of these, in
-#: the T0748 call; benchmarks/NOTES.md)
+#: the T0748 call; stats_shared on an H200, layouts_nvidia-h200_*T0821.json: 3.46e8 /
+#: 3.18e8 at N = 1e5 / 1e6 against 2.92e8 / 3.06e8 without; benchmarks/NOTES.md)
 LANE_DEFAULTS = {
     "balance": "even",
     "rotate": True,
