@@ -298,10 +298,11 @@ def _lane_dispatch(lanes: int, name: str, sig: str, ret: str, call: str, default
     return L
 
 
-def _rotation_funcs(
-    spec: KernelSpec, ln: int, groups: list, slot: dict[int, int], n_base: int, tb_type: str
-) -> list[str]:
-    """Lane ``ln``'s three excitation functions in the rotation form (``rotate``)."""
+def _rotation_funcs(spec: KernelSpec, ln: int, groups: list) -> list[str]:
+    """Lane ``ln``'s rotation constants (cos, sin over half a step, fp64 then cast) and
+    step-start excitation (sin, cos at t), a pair of rows per group (``rotate``); the
+    rotated stage values are written into the force phase (:func:`_rotated_group_lines`).
+    The two loops differ in time, precision and order, so they stay apart."""
     L = ["@wp.func", f"def rotation_{ln}(rpm0: wp.float64, dt: wp.float64) -> VecB:"]
     L.append(f'    """cos, sin of half a step dt/2 [s] of each angle lane {ln} needs (fp64)."""')
     L += ["    h = wp.float64(0.5) * dt", "    r = VecB()"]
@@ -535,7 +536,7 @@ def generate_lane_source(
             a("")
         # ---- excitation angles this lane needs
         if rotate:
-            L.extend(_rotation_funcs(spec, ln, groups[ln], slots[ln], n_base, tb_type))
+            L.extend(_rotation_funcs(spec, ln, groups[ln]))
         else:
             a("@wp.func")
             a(f"def excitation_{ln}(t: wp.float64, rpm0: wp.float64) -> VecT:")
