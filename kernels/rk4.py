@@ -14,6 +14,7 @@ import os
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,7 @@ __all__ = [
     "kernel_source_dir",
     "DEFAULT_LANES",
     "LANE_DEFAULTS",
+    "fit_shared_memory",
 ]
 
 _MODULES: dict[tuple[str, str], object] = {}
@@ -249,6 +251,48 @@ def device_free_bytes(device: str) -> int | None:
         return None
 
 
+#: shared memory the lane kernel declares statically besides its tiles [B] (ptxas: 512)
+_STATIC_SMEM = 1024
+
+#: default-on knobs given up, in this order, where a device's shared memory is too small
+#: for the default layout's tiles (the least measured gain first)
+_SHED_ORDER = ("stats_shared", "acc_shared", "rotate")
+
+
+def fit_shared_memory(
+    spec: KernelSpec,
+    precision: str,
+    lanes: int,
+    knobs: dict[str, object],
+    limit: int | None,
+) -> tuple[KernelLayout, tuple[str, ...]]:
+    """The layout of ``knobs`` whose tiles fit ``limit`` bytes of shared memory a block.
+
+    A knob the caller set keeps its value; one left None that defaults on is turned off,
+    in :data:`_SHED_ORDER`, until the tiles fit (returned: the layout and the knobs
+    turned off). ``limit`` None: no limit (the CPU). A layout that cannot be made to fit
+    raises ValueError naming the bytes it needs and what the device allows.
+    """
+    layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
+    dropped: list[str] = []
+    if limit is None or lanes == 1:
+        return layout, ()
+    for name in _SHED_ORDER:
+        if layout.shared_bytes(spec, precision) <= limit:
+            break
+        if knobs.get(name) is None and getattr(layout, name):
+            knobs = {**knobs, name: False}
+            layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
+            dropped.append(name)
+    need = layout.shared_bytes(spec, precision)
+    if need > limit:
+        raise ValueError(
+            f"the {lanes}-lane {precision} layout needs {need} B of shared memory a block and "
+            f"the device allows {limit} B: use fewer lanes, lanes=1, or fewer shared knobs"
+        )
+    return layout, tuple(dropped)
+
+
 class BatchedRK4:
     """The fused RK4 kernel for one model spec, precision, device and thread layout.
 
@@ -279,6 +323,7 @@ class BatchedRK4:
         stats_shared: bool | None = None,
     ):
         device = resolve_device(device)
+        lanes_given = lanes is not None
         if lanes is None:
             lanes = DEFAULT_LANES["cuda" if device.startswith("cuda") else "cpu"]
         if not isinstance(lanes, int) or not 1 <= lanes <= 8:
@@ -289,17 +334,42 @@ class BatchedRK4:
         self.device = device
         self.wp = _wp()
         t0 = time.perf_counter()
-        self.layout = KernelLayout(
-            lanes,
-            max_registers,
-            shared_own,
-            balance,
-            rotate,
-            acc_shared,
-            y_shared,
-            lazy,
-            stats_shared,
-        )
+        knobs = {
+            "max_registers": max_registers,
+            "shared_own": shared_own,
+            "balance": balance,
+            "rotate": rotate,
+            "acc_shared": acc_shared,
+            "y_shared": y_shared,
+            "lazy": lazy,
+            "stats_shared": stats_shared,
+        }
+        limit = None
+        if device.startswith("cuda") and lanes > 1:
+            # the opt-in maximum a block may have, less Warp's static shared memory
+            limit = int(self.wp.get_device(device).max_shared_memory_per_block) - _STATIC_SMEM
+        #: knobs that were turned off because their tiles do not fit this device
+        self.dropped_knobs: tuple[str, ...] = ()
+        try:
+            self.layout, self.dropped_knobs = fit_shared_memory(
+                spec, precision, lanes, knobs, limit
+            )
+        except ValueError as exc:
+            if lanes_given:
+                raise
+            # the device default does not fit: one thread per instance needs no tiles
+            warnings.warn(
+                f"{device}: {exc}; running one thread per instance", RuntimeWarning, stacklevel=2
+            )
+            self.lanes = lanes = 1
+            self.layout, self.dropped_knobs = KernelLayout(1, max_registers), ()
+        if self.dropped_knobs:
+            warnings.warn(
+                f"{device}: the default {lanes}-lane layout's shared tiles do not fit "
+                f"{limit} B a block; running without {', '.join(self.dropped_knobs)}",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         self.module = _load_module(spec, precision, self.layout)
         with self._cpu_blocks():
             self.wp.load_module(self.module, device=self.device)

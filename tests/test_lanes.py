@@ -11,7 +11,7 @@ import warp_scsg as ws
 from benchmarks.jax_peer import varied_inputs
 from warp_scsg.kernels.codegen import sincos_turns_lines
 from warp_scsg.kernels.codegen_lanes import generate_lane_source, partition
-from warp_scsg.kernels.rk4 import LANE_DEFAULTS, KernelLayout
+from warp_scsg.kernels.rk4 import LANE_DEFAULTS, KernelLayout, fit_shared_memory
 from warp_scsg.simulate import kernel_spec
 
 # 37 instances: one full block of 32 and a padded one
@@ -102,6 +102,35 @@ def test_layout_defaults_and_refusals():
     for bad in ({"rotate": True}, {"acc_shared": True}, {"balance": "even"}):
         with pytest.raises(ValueError, match="option of the lane layout"):
             KernelLayout(1, **bad)
+
+
+def test_layout_shed_to_fit_shared_memory(model):
+    """A device with less shared memory a block than the default layout's tiles gets the
+    default-on knobs turned off in order; knobs the caller set are kept, and a layout
+    that cannot fit is refused with the bytes it needs."""
+    spec = kernel_spec(model)
+    free = dict.fromkeys(("balance", "rotate", "acc_shared", "y_shared", "lazy", "stats_shared"))
+    full = KernelLayout(4).shared_bytes(spec, "fp64")
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), None)
+    assert lay == KernelLayout(4) and dropped == ()
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), full)
+    assert dropped == ()
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), full - 1)
+    assert dropped == ("stats_shared",) and not lay.stats_shared and lay.rotate
+    assert lay.shared_bytes(spec, "fp64") <= full - 1
+    two = KernelLayout(4, acc_shared=False, stats_shared=False).shared_bytes(spec, "fp64")
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), two)
+    assert dropped == ("stats_shared", "acc_shared") and lay.rotate
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), two - 1)
+    assert dropped == ("stats_shared", "acc_shared", "rotate")
+    assert lay.shared_bytes(spec, "fp64") <= two - 1
+    # stats_shared asked for explicitly stays, and then nothing fits
+    with pytest.raises(ValueError, match=r"needs \d+ B of shared memory a block"):
+        fit_shared_memory(spec, "fp64", 4, {**free, "stats_shared": True}, two - 1)
+    with pytest.raises(ValueError, match="allows 1000 B"):
+        fit_shared_memory(spec, "fp32", 4, dict(free), 1000)
+    # one thread per instance has no tiles
+    assert fit_shared_memory(spec, "fp64", 1, {}, 1000) == (KernelLayout(1), ())
 
 
 @pytest.mark.parametrize("precision, tol", [("fp32", 5e-7), ("fp64", 2e-15)])

@@ -8,6 +8,7 @@ the instances are sharded over processes (``cpu_workers``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Callable
@@ -331,6 +332,7 @@ def simulate(
     spec = kernel_spec(model)
     integ = BatchedRK4(spec, precision, dev, lanes=lanes, **(layout_options or {}))
     meta["lanes"] = integ.lanes
+    meta["layout"] = dataclasses.asdict(integ.layout)
     slots = np.full(n, -1, dtype=np.int32)
     slots[hidx] = np.arange(hidx.size)
     every = history.every if history else 0
