@@ -46,13 +46,15 @@ def latest(results: Path) -> dict[str, tuple[Path, dict[str, Any]] | None]:
 
 
 def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
-    """The newest GPU throughput run of each card, the H100 (the issue's target card)
-    first."""
+    """The newest full GPU throughput run (one with the JAX comparison) of each card,
+    the H100 (the issue's target card) first."""
     best: dict[str, tuple[Path, dict[str, Any]]] = {}
     for p in sorted(results.glob("throughput_*.json")):
         r = _load(p)
         if r is None or r.get("kind") != "gpu":
             continue
+        if "speedup_vs_jax_at_best" not in (r.get("summary") or {}):
+            continue  # a partial run (e.g. --no-jax): kept, but not the table's run
         card = _card(r)
         if card not in best or _date(r) >= _date(best[card][1]):
             best[card] = (p, r)
@@ -283,7 +285,8 @@ def _layouts_table(runs: list[tuple[Path, dict[str, Any]]], window_s: float) -> 
     out = [
         f"Kernel thread layouts, {_card(newest)}, {_date(newest)[:10]}"
         " (`python -m benchmarks.layouts`; each call's statistics checked against its"
-        " first layout on 512 random instances; instance-steps/s):",
+        " first layout on random instances, `agreement_vs_first` in the JSON;"
+        " instance-steps/s):",
         "",
         "| call (UTC) | layout | registers | local B | "
         + " | ".join(f"N = {n:,}" for n in sizes)

@@ -88,15 +88,16 @@ def kernel_source_dir() -> Path:
 #: the lane layout's knobs where the caller leaves them None: the fastest combination
 #: measured (H100, fp32, benchmarks/results/layouts_*T0753.json: 3.58e8 instance-steps/s
 #: at N = 3e5 against 1.83e8 for the previous default, contiguous and none of these, in
-#: the T0748 call; stats_shared on an H200, layouts_nvidia-h200_*T0821.json: 3.46e8 /
-#: 3.18e8 at N = 1e5 / 1e6 against 2.92e8 / 3.06e8 without; benchmarks/NOTES.md)
+#: the T0748 call; benchmarks/NOTES.md). stats_shared is off: on the H100 it lost at the
+#: best N (layouts_*T0841.json: 3.24e8 against 3.56e8 at N = 3e5, 2.95e8 against 3.05e8
+#: at 1e6; +9 % at 1e5), though on an H200 it won at 1e5 and 1e6 (T0821)
 LANE_DEFAULTS = {
     "balance": "even",
     "rotate": True,
     "acc_shared": True,
     "y_shared": False,
     "lazy": True,
-    "stats_shared": True,
+    "stats_shared": False,
 }
 #: what the one-thread layout is (it has none of the lane knobs)
 _ONE_THREAD = {

@@ -56,12 +56,17 @@ def fp64_one(params, inputs):
     return _run(params, inputs, "fp64", 1)
 
 
-@pytest.fixture(scope="module", params=["default", "plain"])
+#: the layouts the tests run: the default, the plain one, and the default with the
+#: statistics in shared memory
+LAYOUTS = {"default": None, "plain": PLAIN, "stats": {"stats_shared": True}}
+
+
+@pytest.fixture(scope="module", params=list(LAYOUTS))
 def fp64_pair(request, params, inputs, fp64_one):
-    """(one thread, 4 lanes) in fp64; 4 lanes in the default layout (LANE_DEFAULTS: the
-    excitation rotated, accumulator in shared memory, even partition, lazy reads) and in
-    the plain one (none of those)."""
-    opts = None if request.param == "default" else PLAIN
+    """(one thread, 4 lanes, options) in fp64; 4 lanes in the default layout
+    (LANE_DEFAULTS: the excitation rotated, accumulator in shared memory, even
+    partition, lazy reads), in the plain one (none of those) and with stats_shared."""
+    opts = LAYOUTS[request.param]
     return fp64_one, _run(params, inputs, "fp64", 4, opts), opts
 
 
@@ -111,22 +116,19 @@ def test_layout_shed_to_fit_shared_memory(model):
     spec = kernel_spec(model)
     free = dict.fromkeys(("balance", "rotate", "acc_shared", "y_shared", "lazy", "stats_shared"))
     full = KernelLayout(4).shared_bytes(spec, "fp64")
-    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), None)
-    assert lay == KernelLayout(4) and dropped == ()
-    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), full)
-    assert dropped == ()
+    assert fit_shared_memory(spec, "fp64", 4, dict(free), None) == (KernelLayout(4), ())
+    assert fit_shared_memory(spec, "fp64", 4, dict(free), full) == (KernelLayout(4), ())
     lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), full - 1)
-    assert dropped == ("stats_shared",) and not lay.stats_shared and lay.rotate
+    assert dropped == ("acc_shared",) and lay.rotate and not lay.acc_shared
     assert lay.shared_bytes(spec, "fp64") <= full - 1
-    two = KernelLayout(4, acc_shared=False, stats_shared=False).shared_bytes(spec, "fp64")
-    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), two)
-    assert dropped == ("stats_shared", "acc_shared") and lay.rotate
-    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), two - 1)
-    assert dropped == ("stats_shared", "acc_shared", "rotate")
-    assert lay.shared_bytes(spec, "fp64") <= two - 1
-    # stats_shared asked for explicitly stays, and then nothing fits
+    bare = KernelLayout(4, acc_shared=False, rotate=False).shared_bytes(spec, "fp64")
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), bare)
+    assert dropped == ("acc_shared", "rotate") and lay.shared_bytes(spec, "fp64") == bare
+    # stats_shared asked for explicitly stays; the default-on knobs make room for it
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, {**free, "stats_shared": True}, full)
+    assert lay.stats_shared and dropped == ("acc_shared", "rotate")
     with pytest.raises(ValueError, match=r"needs \d+ B of shared memory a block"):
-        fit_shared_memory(spec, "fp64", 4, {**free, "stats_shared": True}, two - 1)
+        fit_shared_memory(spec, "fp64", 4, {**free, "stats_shared": True}, bare)
     with pytest.raises(ValueError, match="allows 1000 B"):
         fit_shared_memory(spec, "fp32", 4, dict(free), 1000)
     # one thread per instance has no tiles
@@ -217,7 +219,7 @@ def test_failed_instance_is_frozen_where_it_failed(fp64_pair):
     np.testing.assert_allclose(four.final_state[5], one.final_state[5], rtol=1e-9, atol=1e-13)
 
 
-@pytest.mark.parametrize("opts", [None, PLAIN], ids=["default", "plain"])
+@pytest.mark.parametrize("opts", list(LAYOUTS.values()), ids=list(LAYOUTS))
 def test_fp32_lanes_within_integrator_tolerances(params, inputs, fp64_one, opts):
     ref = fp64_one.stats
     s = _run(params, inputs, "fp32", 4, opts).stats
