@@ -264,7 +264,8 @@ def _layout_label(v: dict[str, Any]) -> str:
 
 def render_layouts(results: Path, window_s: float = 3600.0) -> str:
     """For each card, a table of its newest ``layouts_*.json`` and the ones within
-    ``window_s`` before it (calls of one machine session, so comparable), or ''."""
+    ``window_s`` before it, or ''. Compare rows within a call: each call has its own
+    baseline row, and calls may come from different machine starts."""
     runs = [(p, _load(p)) for p in sorted(results.glob("layouts_*.json"))]
     runs = [(p, r) for p, r in runs if r]
     cards = sorted({_card(r) for _, r in runs}, key=lambda c: ("H100" not in c, c))

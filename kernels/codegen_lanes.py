@@ -25,7 +25,8 @@ Knobs of the layout (``generate_lane_source``; the launcher's defaults are
 ``rk4.LANE_DEFAULTS``): the partition (``balance``), the excitation formed once per
 step and rotated to the stage times (``rotate``), the RK accumulator and the
 step-start state in shared tiles (``acc_shared``, ``y_shared``), coordinates read
-just before use (``lazy``).
+just before use (``lazy``), the window statistics in a shared tile during a launch
+(``stats_shared``).
 
 Measured (H100, fp32, ``benchmarks/NOTES.md``): the plain 4-lane layout 1.84e8
 instance-steps/s against 1.25e8 for one thread per instance at N = 1e6; with the

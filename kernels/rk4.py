@@ -33,6 +33,8 @@ __all__ = [
     "DEFAULT_LANES",
     "LANE_DEFAULTS",
     "fit_shared_memory",
+    "LAYOUT_KNOBS",
+    "SharedMemoryError",
 ]
 
 _MODULES: dict[tuple[str, str], object] = {}
@@ -110,6 +112,25 @@ _ONE_THREAD = {
 }
 
 
+_BALANCES = ("contiguous", "even", "lpt")
+
+#: the lane layout's knobs (KernelLayout's fields besides ``lanes``)
+LAYOUT_KNOBS = (
+    "max_registers",
+    "shared_own",
+    "balance",
+    "rotate",
+    "acc_shared",
+    "y_shared",
+    "lazy",
+    "stats_shared",
+)
+
+
+class SharedMemoryError(ValueError):
+    """A lane layout's shared-memory tiles do not fit what the device allows a block."""
+
+
 @dataclass(frozen=True)
 class KernelLayout:
     """How the kernel maps instances onto threads (see :class:`BatchedRK4`).
@@ -136,6 +157,10 @@ class KernelLayout:
                 object.__setattr__(self, name, value)
             elif self.lanes == 1 and given != value:
                 raise ValueError(f"{name}={given!r} is an option of the lane layout (lanes > 1)")
+        if self.balance not in _BALANCES:
+            raise ValueError(f"balance must be one of {_BALANCES}, got {self.balance!r}")
+        # a guard on the tableau the launcher passes (RK4_C): the rotation form knows
+        # only the stage times 0, 1/2 and 1
         if self.rotate and not set(RK4_C) <= {0.0, 0.5, 1.0}:
             raise ValueError(f"rotate needs stage times c in {{0, 1/2, 1}}, not {RK4_C}")
 
@@ -252,7 +277,8 @@ def device_free_bytes(device: str) -> int | None:
         return None
 
 
-#: shared memory the lane kernel declares statically besides its tiles [B] (ptxas: 512)
+#: shared memory kept back from a block's limit besides the tiles [B]: Warp's static
+#: shared memory (ptxas reports 512 B) and as much again as a margin
 _STATIC_SMEM = 1024
 
 #: default-on knobs given up, in this order, where a device's shared memory is too small
@@ -272,7 +298,8 @@ def fit_shared_memory(
     A knob the caller set keeps its value; one left None that defaults on is turned off,
     in :data:`_SHED_ORDER`, until the tiles fit (returned: the layout and the knobs
     turned off). ``limit`` None: no limit (the CPU). A layout that cannot be made to fit
-    raises ValueError naming the bytes it needs and what the device allows.
+    raises :class:`SharedMemoryError` naming the bytes it needs and what the device
+    allows.
     """
     layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
     dropped: list[str] = []
@@ -287,7 +314,7 @@ def fit_shared_memory(
             dropped.append(name)
     need = layout.shared_bytes(spec, precision)
     if need > limit:
-        raise ValueError(
+        raise SharedMemoryError(
             f"the {lanes}-lane {precision} layout needs {need} B of shared memory a block and "
             f"the device allows {limit} B: use fewer lanes, lanes=1, or fewer shared knobs"
         )
@@ -355,9 +382,9 @@ class BatchedRK4:
             self.layout, self.dropped_knobs = fit_shared_memory(
                 spec, precision, lanes, knobs, limit
             )
-        except ValueError as exc:
-            if lanes_given:
-                raise
+        except SharedMemoryError as exc:
+            if lanes_given or any(v is not None for k, v in knobs.items() if k != "shared_own"):
+                raise  # the caller chose the layout: say so rather than run another
             # the device default does not fit: one thread per instance needs no tiles
             warnings.warn(
                 f"{device}: {exc}; running one thread per instance", RuntimeWarning, stacklevel=2

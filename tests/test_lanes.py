@@ -58,7 +58,12 @@ def fp64_one(params, inputs):
 
 #: the layouts the tests run: the default, the plain one, and the default with the
 #: statistics in shared memory
-LAYOUTS = {"default": None, "plain": PLAIN, "stats": {"stats_shared": True}}
+LAYOUTS = {
+    "default": None,
+    "plain": PLAIN,
+    "stats": {"stats_shared": True},
+    "yshared": {"y_shared": True, "stats_shared": True},
+}
 
 
 @pytest.fixture(scope="module", params=list(LAYOUTS))
@@ -107,6 +112,16 @@ def test_layout_defaults_and_refusals():
     for bad in ({"rotate": True}, {"acc_shared": True}, {"balance": "even"}):
         with pytest.raises(ValueError, match="option of the lane layout"):
             KernelLayout(1, **bad)
+    with pytest.raises(ValueError, match="balance must be one of"):
+        KernelLayout(4, balance="evn")
+
+
+def test_unknown_layout_option_is_refused(params):
+    inp = ws.InstanceInputs.nominal(params, 2)
+    with pytest.raises(ValueError, match=r"unknown layout_options \['rotation'\]"):
+        ws.simulate(
+            params, inp, device="cpu", lanes=4, layout_options={"rotation": True}, duration=0.001
+        )
 
 
 def test_layout_shed_to_fit_shared_memory(model):

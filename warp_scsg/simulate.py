@@ -302,8 +302,11 @@ def simulate(
         )
         return SimulationResult(stats, hist, ht, meta, y)
 
-    from .kernels.rk4 import BatchedRK4, resolve_device
+    from .kernels.rk4 import LAYOUT_KNOBS, BatchedRK4, KernelLayout, resolve_device
 
+    unknown = sorted(set(layout_options or {}) - set(LAYOUT_KNOBS))
+    if unknown:
+        raise ValueError(f"unknown layout_options {unknown}; known: {list(LAYOUT_KNOBS)}")
     dev = resolve_device(device)
     meta["device"] = dev
     workers = cpu_workers if cpu_workers is not None else _usable_cores()
@@ -317,6 +320,8 @@ def simulate(
     ):
         from ._shard import run_sharded
 
+        meta["lanes"] = 1
+        meta["layout"] = dataclasses.asdict(KernelLayout(1))
         return run_sharded(
             params,
             inputs,
