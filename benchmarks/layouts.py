@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.readme_table import layout_label
 from benchmarks.throughput import _pool, _wp, environment, slug, warp_rate
 
 #: statistics compared between layouts (relative to their scale over the pool)
@@ -82,23 +83,6 @@ def _resolved(v: dict[str, Any]) -> dict[str, Any]:
     return dataclasses.asdict(KernelLayout(**v))
 
 
-def _label(v: dict[str, Any]) -> str:
-    """Short name of a resolved layout (a row of a result file; knobs a file predating
-    them lacks are read as off)."""
-    out = f"lanes={v['lanes']}"
-    if v["lanes"] > 1:
-        out += "" if v.get("shared_own", True) else ",own-in-regs"
-        out += "" if v.get("balance", "contiguous") == "contiguous" else f",{v['balance']}"
-        out += ",rotate" if v.get("rotate") else ""
-        out += ",acc-shared" if v.get("acc_shared") else ""
-        out += ",y-shared" if v.get("y_shared") else ""
-        out += ",lazy" if v.get("lazy") else ""
-        out += ",stats-shared" if v.get("stats_shared") else ""
-    if v.get("max_registers"):
-        out += f",maxreg={v['max_registers']}"
-    return out
-
-
 def agreement(base: Any, other: Any) -> dict[str, float]:
     """max |other - base| / max |base| per accumulator (finite entries)."""
     out = {}
@@ -152,7 +136,7 @@ def main() -> None:
             t = time.perf_counter()
             mod = _load_module(spec, "fp32", KernelLayout(**v))
             wp.compile_aot_module(mod, arch=90)
-            print(f"{_label(v)}: {time.perf_counter() - t:.1f} s")
+            print(f"{layout_label(v)}: {time.perf_counter() - t:.1f} s")
         return
     dt = params.simulation.dt
     div = params.simulation.divergence_deflection
@@ -194,7 +178,7 @@ def main() -> None:
             r = warp_rate(integ, ki, y0, n, dt=dt, divergence=div, target_s=a.target_seconds)
             row["rates"].append(r)
             print(
-                f"{_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} inst-steps/s",
+                f"{layout_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} inst-steps/s",
                 flush=True,
             )
         res["variants"].append(row)
@@ -206,7 +190,7 @@ def main() -> None:
         p = row["kernel_properties"]
         rates = " ".join(f"{r['instance_steps_per_s']:10.3e}" for r in row["rates"])
         print(
-            f"{_label(row):34s} {p.get('register_count', '?'):>5} "
+            f"{layout_label(row):34s} {p.get('register_count', '?'):>5} "
             f"{p.get('local_memory_size', '?'):>8} {rates}"
         )
         print("   agreement vs first:", row["agreement_vs_first"])

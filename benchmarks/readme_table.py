@@ -184,7 +184,7 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
         facts = []
         kp = g.get("kernel_properties") or {}
         if "layout" in kp:
-            facts.append(f"kernel layout: {_layout_label(kp['layout'])}")
+            facts.append(f"kernel layout: {layout_label(kp['layout'])}")
         if "register_count" in kp:
             occ = kp.get("occupancy_estimate") or {}
             facts.append(
@@ -238,7 +238,7 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
     return "\n".join(out)
 
 
-def _layout_label(v: dict[str, Any]) -> str:
+def layout_label(v: dict[str, Any]) -> str:
     """A layout row in words (knobs a file predating them lacks are read as off)."""
     if v["lanes"] == 1:
         return "one thread per instance"
@@ -301,7 +301,7 @@ def _layouts_table(runs: list[tuple[Path, dict[str, Any]]], window_s: float) -> 
             by_n = {int(x["n"]): x["instance_steps_per_s"] for x in v.get("rates", [])}
             rates = " | ".join(_fmt(by_n.get(n)) for n in sizes)
             out.append(
-                f"| {call} | {_layout_label(v)} | {kp.get('register_count', '-')}"
+                f"| {call} | {layout_label(v)} | {kp.get('register_count', '-')}"
                 f" | {kp.get('local_memory_size', '-')} | {rates} |"
             )
     out += ["", "Source: " + ", ".join(f"`benchmarks/results/{p.name}`" for p, _ in picked)]

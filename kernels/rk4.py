@@ -9,6 +9,7 @@ unless histories are asked for.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import os
 import sys
@@ -114,18 +115,6 @@ _ONE_THREAD = {
 
 _BALANCES = ("contiguous", "even", "lpt")
 
-#: the lane layout's knobs (KernelLayout's fields besides ``lanes``)
-LAYOUT_KNOBS = (
-    "max_registers",
-    "shared_own",
-    "balance",
-    "rotate",
-    "acc_shared",
-    "y_shared",
-    "lazy",
-    "stats_shared",
-)
-
 
 class SharedMemoryError(ValueError):
     """A lane layout's shared-memory tiles do not fit what the device allows a block."""
@@ -192,11 +181,11 @@ class KernelLayout:
         rows = tile_rows(
             spec,
             self.lanes,
-            self.balance,
-            self.rotate,
-            self.acc_shared,
-            self.y_shared,
-            self.stats_shared,
+            balance=self.balance,
+            rotate=self.rotate,
+            acc_shared=self.acc_shared,
+            y_shared=self.y_shared,
+            stats_shared=self.stats_shared,
         )
         real = 4 if precision == "fp32" else 8
         return sum(rows.values()) * WARP_SIZE * self.lanes * real
@@ -204,19 +193,12 @@ class KernelLayout:
     def source(self, spec: KernelSpec, precision: str) -> str:
         if self.lanes == 1:
             return generate_source(spec, precision)
-        return generate_lane_source(
-            spec,
-            precision,
-            self.lanes,
-            self.max_registers,
-            self.shared_own,
-            self.balance,
-            self.rotate,
-            self.acc_shared,
-            self.y_shared,
-            self.lazy,
-            self.stats_shared,
-        )
+        # the generator's parameters are named as this class's fields
+        return generate_lane_source(spec, precision, **dataclasses.asdict(self))
+
+
+#: the lane layout's knobs (KernelLayout's fields besides ``lanes``)
+LAYOUT_KNOBS = tuple(f.name for f in dataclasses.fields(KernelLayout) if f.name != "lanes")
 
 
 def _load_module(spec: KernelSpec, precision: str, layout: KernelLayout = KernelLayout()):
