@@ -48,6 +48,8 @@ _FLAGS = {
     "nolazy": ("lazy", False),
     "stats": ("stats_shared", True),
     "nostats": ("stats_shared", False),
+    "ga": ("stats_gather", True),
+    "noga": ("stats_gather", False),
 }
 
 
@@ -58,7 +60,8 @@ def _variant(text: str) -> dict[str, Any]:
     evened, balanced and scattered), 'rot' (excitation angles formed once per step and
     rotated to the stage times), 'accs' / 'ys' (the RK accumulator / step-start state in
     shared memory), 'lazy' (coordinates read just before use), 'stats' (the per-step
-    statistics accumulated in shared memory during a launch); 'no' + flag turns one
+    statistics accumulated in shared memory during a launch), 'ga' (a lane's per-step
+    statistics read into locals at once and written back after); 'no' + flag turns one
     off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
     before LANE_DEFAULTS."""
     parts = text.split(":")
@@ -119,6 +122,11 @@ def main() -> None:
     ap.add_argument("--target-seconds", type=float, default=1.0)
     ap.add_argument("--check-n", type=int, default=512)
     ap.add_argument("--check-steps", type=int, default=3000)
+    ap.add_argument(
+        "--stats-off-sizes",
+        default="",
+        help="sizes also timed with the statistics off (what the statistics cost), e.g. 3e5",
+    )
     ap.add_argument("--precompile", action="store_true", help="only build the sm_90 binaries")
     a = ap.parse_args()
 
@@ -150,6 +158,7 @@ def main() -> None:
     }
     ki, y0, _ = _pool(model, params)
     sizes = [int(float(s)) for s in a.sizes.split(",")]
+    off_sizes = [int(float(s)) for s in a.stats_off_sizes.split(",") if s]
     # the same random instances for the agreement check
     ck = {k: np.ascontiguousarray(v[:, : a.check_n]) for k, v in ki.items()}
     cy = np.ascontiguousarray(y0[:, : a.check_n])
@@ -179,6 +188,17 @@ def main() -> None:
             row["rates"].append(r)
             print(
                 f"{layout_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} inst-steps/s",
+                flush=True,
+            )
+        row["rates_stats_off"] = []
+        for n in off_sizes:
+            r = warp_rate(
+                integ, ki, y0, n, dt=dt, divergence=div, target_s=a.target_seconds, stats=False
+            )
+            row["rates_stats_off"].append(r)
+            print(
+                f"{layout_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} "
+                "inst-steps/s, statistics off",
                 flush=True,
             )
         res["variants"].append(row)

@@ -254,6 +254,7 @@ def layout_label(v: dict[str, Any]) -> str:
         ("y_shared", "state shared"),
         ("lazy", "lazy reads"),
         ("stats_shared", "statistics shared"),
+        ("stats_gather", "statistics gathered"),
     ):
         if v.get(knob):
             words.append(text)

@@ -284,6 +284,51 @@ def tile_rows(
     }
 
 
+#: a statistics accumulator entry of the current instance in the generated lines
+_ACC_REF = re.compile(r"\b(acc_mesh|acc_scalar|acc_lsc|acc_cycle)\[(\d+), inst\]")
+
+
+def _hot_accumulator(name: str, row: int) -> bool:
+    """Whether accumulator ``name[row]`` is read or written every step: the mesh and
+    scalar sums, the per-cycle maxima of the planet meshes (acc_lsc rows 0-15) and the
+    current mesh cycle of each planetary stage (acc_cycle rows 0, 1). The load-sharing
+    sums and counters change once a mesh cycle, and stay global (see lsc_lines)."""
+    if name in ("acc_mesh", "acc_scalar"):
+        return True
+    if name == "acc_lsc":
+        return row < 16
+    return row < 2
+
+
+def _gather_lines(lines: list[str]) -> list[str]:
+    """``lines`` (one lane's statistics updates) with every per-step accumulator entry
+    read into a local first, the updates made on the locals, and the entries assigned
+    written back at the end (``stats_gather``). The updates are sequential code on
+    distinct addresses, so the locals reproduce the memory's values exactly."""
+    refs: dict[tuple[str, int], str] = {}
+    assigned: set[tuple[str, int]] = set()
+    out: list[str] = []
+    for x in lines:
+        lhs = _ACC_REF.match(x.strip())
+        for m in _ACC_REF.finditer(x):
+            key = (m.group(1), int(m.group(2)))
+            if _hot_accumulator(*key):
+                refs.setdefault(key, f"g_{key[0][4:]}{key[1]}")
+        if lhs and x.strip()[lhs.end() :].startswith(" = "):
+            key = (lhs.group(1), int(lhs.group(2)))
+            if key in refs:
+                assigned.add(key)
+
+        def local(m: re.Match) -> str:
+            key = (m.group(1), int(m.group(2)))
+            return refs[key] if key in refs else m.group(0)
+
+        out.append(_ACC_REF.sub(local, x))
+    loads = [f"{v} = {k[0]}[{k[1]}, inst]" for k, v in refs.items()]
+    stores = [f"{k[0]}[{k[1]}, inst] = {v}" for k, v in refs.items() if k in assigned]
+    return loads + out + stores
+
+
 def _lane_dispatch(lanes: int, name: str, sig: str, ret: str, call: str, default: str) -> list[str]:
     """A function that runs lane ``lane``'s variant of ``name``.
 
@@ -358,6 +403,7 @@ def generate_lane_source(
     y_shared: bool = False,
     lazy: bool = False,
     stats_shared: bool = False,
+    stats_gather: bool = False,
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
@@ -382,7 +428,15 @@ def generate_lane_source(
     during a launch, read from and written back to their global arrays once, instead of
     a read-modify-write of global memory every step; the same arithmetic, so the same
     numbers.
+    ``stats_gather`` (without ``stats_shared``): a lane's per-step statistics are read
+    from global memory into locals all at once, updated, and written back at the end of
+    its block, instead of one read-modify-write after another; the arrays are not
+    restrict, so the compiler keeps each load behind the store before it, and every
+    update pays a full memory round trip in turn. The accumulators a mesh cycle's end
+    alone touches stay global (:func:`_gather_lines`). The same numbers.
     """
+    if stats_shared and stats_gather:
+        raise ValueError("stats_gather applies to the global accumulators: not with stats_shared")
     if precision not in ("fp32", "fp64"):
         raise ValueError(f"precision must be 'fp32' or 'fp64', got {precision!r}")
     part = partition(spec, lanes, balance)
@@ -861,6 +915,8 @@ def generate_lane_source(
                     td_expr(ln),
                 )
             )
+        if stats_gather:
+            B = _gather_lines(B)
         if not B:
             b("pass")
         L.extend(ind2 + "    " + x for x in B)

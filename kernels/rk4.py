@@ -101,6 +101,7 @@ LANE_DEFAULTS = {
     "y_shared": False,
     "lazy": True,
     "stats_shared": False,
+    "stats_gather": False,
 }
 #: what the one-thread layout is (it has none of the lane knobs)
 _ONE_THREAD = {
@@ -110,6 +111,7 @@ _ONE_THREAD = {
     "y_shared": False,
     "lazy": False,
     "stats_shared": False,
+    "stats_gather": False,
 }
 
 
@@ -137,9 +139,13 @@ class KernelLayout:
     y_shared: bool | None = None
     lazy: bool | None = None
     stats_shared: bool | None = None
+    stats_gather: bool | None = None
 
     def __post_init__(self) -> None:
         fixed = _ONE_THREAD if self.lanes == 1 else LANE_DEFAULTS
+        if self.stats_shared and self.stats_gather is None:
+            # the gather is of the global accumulators, which stats_shared replaces
+            object.__setattr__(self, "stats_gather", False)
         for name, value in fixed.items():
             given = getattr(self, name)
             if given is None:
@@ -148,6 +154,8 @@ class KernelLayout:
                 raise ValueError(f"{name}={given!r} is an option of the lane layout (lanes > 1)")
         if self.balance not in _BALANCES:
             raise ValueError(f"balance must be one of {_BALANCES}, got {self.balance!r}")
+        if self.stats_shared and self.stats_gather:
+            raise ValueError("stats_gather and stats_shared exclude each other: choose one")
         # a guard on the tableau the launcher passes (RK4_C): the rotation form knows
         # only the stage times 0, 1/2 and 1
         if self.rotate and not set(RK4_C) <= {0.0, 0.5, 1.0}:
@@ -169,6 +177,7 @@ class KernelLayout:
                 ("ys", self.y_shared),
                 ("lz", self.lazy),
                 ("st", self.stats_shared),
+                ("ga", self.stats_gather),
             )
             if on
         )
@@ -311,7 +320,8 @@ class BatchedRK4:
     2..8 split each instance's state and forces over that many warps of a block
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
     compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
-    ``acc_shared``, ``y_shared``, ``lazy`` and ``stats_shared`` are the lane layout's knobs
+    ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared`` and ``stats_gather`` are the lane
+    layout's knobs
     (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
     CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
     for testing.
@@ -331,6 +341,7 @@ class BatchedRK4:
         y_shared: bool | None = None,
         lazy: bool | None = None,
         stats_shared: bool | None = None,
+        stats_gather: bool | None = None,
     ):
         device = resolve_device(device)
         lanes_given = lanes is not None
@@ -353,6 +364,7 @@ class BatchedRK4:
             "y_shared": y_shared,
             "lazy": lazy,
             "stats_shared": stats_shared,
+            "stats_gather": stats_gather,
         }
         limit = None
         if device.startswith("cuda") and lanes > 1:

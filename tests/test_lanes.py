@@ -35,6 +35,7 @@ PLAIN = {
     "acc_shared": False,
     "lazy": False,
     "stats_shared": False,
+    "stats_gather": False,
 }
 
 
@@ -56,11 +57,12 @@ def fp64_one(params, inputs):
     return _run(params, inputs, "fp64", 1)
 
 
-#: the layouts the tests run: the default, the plain one, and the default with the
-#: statistics in shared memory
+#: the layouts the tests run: the default, the plain one, the default with the
+#: statistics gathered into locals and with the statistics in shared memory
 LAYOUTS = {
     "default": None,
     "plain": PLAIN,
+    "gather": {"stats_gather": True},
     "stats": {"stats_shared": True},
     "yshared": {"y_shared": True, "stats_shared": True},
 }
@@ -114,6 +116,10 @@ def test_layout_defaults_and_refusals():
             KernelLayout(1, **bad)
     with pytest.raises(ValueError, match="balance must be one of"):
         KernelLayout(4, balance="evn")
+    # the gather is of the global accumulators, which stats_shared replaces
+    assert KernelLayout(4, stats_shared=True).stats_gather is False
+    with pytest.raises(ValueError, match="exclude each other"):
+        KernelLayout(4, stats_shared=True, stats_gather=True)
 
 
 def test_unknown_layout_option_is_refused(params):

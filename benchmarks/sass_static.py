@@ -1,0 +1,234 @@
+"""Static look at the fused RK4 kernel's machine code, without a GPU.
+
+For each layout (the ``--variants`` syntax of :mod:`benchmarks.layouts`) this has Warp
+write the kernel's PTX for sm_90, assembles it with ``ptxas -v`` (registers, stack and
+spill bytes; optionally at a register cap) and, where ``nvdisasm`` is on the PATH,
+disassembles the cubin and counts, inside the kernel's step loop and its RK stage loop,
+the local-memory (spill) and global-memory instructions, and the longest chain of
+global read-modify-writes that follow one another (a load, its store, the next load:
+each waits for the memory round trip of the one before).
+
+    python -m benchmarks.sass_static --variants 4 4::ga --caps 0 168 --out benchmarks/results
+
+``ptxas`` comes with the CUDA toolkit; ``nvdisasm`` also as the wheel
+``nvidia-cuda-nvdisasm`` (``pip download --no-deps nvidia-cuda-nvdisasm``, unzip, put
+``nvidia/cu13/bin`` on the PATH). These are instruction counts in the code, not
+executions: a spill in the stage loop runs four times a step, one in the statistics
+block once; only a GPU run says what they cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any
+
+_PTXAS_LINE = re.compile(
+    r"(?P<stack>\d+) bytes stack frame, (?P<st>\d+) bytes spill stores, "
+    r"(?P<ld>\d+) bytes spill loads"
+)
+_REGS = re.compile(r"Used (?P<regs>\d+) registers")
+_INSN = re.compile(r"^\s*/\*([0-9a-f]{4,})\*/\s+(.*?)\s*;")
+_LABEL = re.compile(r"^(\.L_x_\d+):")
+_ADDR = re.compile(r"\[(R\d+)(?:\.64)?(?:\+0x[0-9a-f]+)?\]")
+
+
+def ptx_for(layout: Any, spec: Any, precision: str, workdir: Path) -> Path:
+    """The kernel module's PTX for sm_90, its ``.version`` set to 9.0 so that a
+    toolkit older than Warp's NVRTC assembles it (the instructions are sm_90's)."""
+    import warp as wp
+
+    from warp_scsg.kernels.rk4 import _load_module
+
+    mod = _load_module(spec, precision, layout)
+    out = wp.compile_aot_module(mod, arch=90, use_ptx=True, module_dir=str(workdir))
+    ptx = next((Path(p) for p in out if str(p).endswith(".ptx")), Path(out[0]))
+    text = ptx.read_bytes().replace(b"\0", b"").decode()
+    text = re.sub(r"^\.version .*$", ".version 9.0", text, flags=re.M)
+    path = workdir / "kernel.ptx"
+    path.write_text(text)
+    return path
+
+
+def ptxas(ptx: Path, cubin: Path, cap: int = 0) -> dict[str, Any]:
+    """``ptxas -v`` of the kernel: registers, stack and spill bytes a thread."""
+    cmd = ["ptxas", "-arch=sm_90", "-v", str(ptx), "-o", str(cubin)]
+    if cap:
+        cmd.append(f"-maxrregcount={cap}")
+    r = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    info = r.stderr
+    out: dict[str, Any] = {"cap": cap or None}
+    m = _PTXAS_LINE.search(info)
+    if m:
+        out.update(stack_B=int(m["stack"]), spill_stores_B=int(m["st"]), spill_loads_B=int(m["ld"]))
+    m = _REGS.search(info)
+    if m:
+        out["registers"] = int(m["regs"])
+    return out
+
+
+def _instructions(sass: str) -> tuple[list[tuple[int, str]], dict[str, int]]:
+    ins: list[tuple[int, str]] = []
+    labels: dict[str, int] = {}
+    pending: list[str] = []
+    for line in sass.splitlines():
+        lm = _LABEL.match(line.strip())
+        if lm:
+            pending.append(lm.group(1))
+            continue
+        m = _INSN.match(line)
+        if m:
+            addr = int(m.group(1), 16)
+            for p in pending:
+                labels[p] = addr
+            pending = []
+            ins.append((addr, m.group(2).strip()))
+    return ins, labels
+
+
+def _opcode(text: str) -> str:
+    toks = text.split()
+    return toks[1] if toks[0].startswith("@") else toks[0]
+
+
+def loops(ins: list[tuple[int, str]], labels: dict[str, int]) -> list[tuple[int, int]]:
+    """(start, end) address of every backward branch's loop, outermost first."""
+    out = []
+    for addr, text in ins:
+        if _opcode(text).startswith("BRA"):
+            m = re.search(r"\(\.(L_x_\d+)\)", text)
+            if m and labels.get("." + m.group(1), addr + 1) < addr:
+                out.append((labels["." + m.group(1)], addr))
+    return sorted(out, key=lambda se: se[0] - se[1])
+
+
+def _nested(loop_list: list[tuple[int, int]], outer: tuple[int, int]) -> tuple[int, int] | None:
+    inner = [(s, e) for s, e in loop_list if outer[0] <= s and e <= outer[1] and (s, e) != outer]
+    return max(inner, key=lambda se: se[1] - se[0]) if inner else None
+
+
+def count_region(ins: list[tuple[int, str]], lo: int, hi: int) -> dict[str, int]:
+    """Memory instructions between two addresses, and the longest run of global
+    read-modify-writes that follow one another in straight-line code (LDG from an
+    address register, then a STG to the same register, then the next LDG)."""
+    keys = ("LDL", "STL", "LDG", "STG", "LDS", "STS", "BAR")
+    cnt = dict.fromkeys(keys, 0)
+    cnt["instructions"] = 0
+    run = best = 0
+    last_load: str | None = None
+    for addr, text in ins:
+        if not lo <= addr <= hi:
+            continue
+        op = _opcode(text)
+        cnt["instructions"] += 1
+        for k in keys:
+            if op.startswith(k):
+                cnt[k] += 1
+        m = _ADDR.search(text)
+        if op.startswith("BRA"):
+            # a chain is counted within straight-line code: a branch may go to another
+            # lane's block
+            run, last_load = 0, None
+        elif op.startswith("LDG"):
+            last_load = m.group(1) if m else None
+        elif op.startswith("STG"):
+            if m and last_load == m.group(1):
+                run += 1
+                best = max(best, run)
+            else:
+                run = 0
+            last_load = None
+    cnt["longest_global_rmw_chain"] = best
+    return cnt
+
+
+def sass_counts(cubin: Path) -> dict[str, Any]:
+    """Counts in the step loop and in the RK stage loop (from the loop nesting)."""
+    sass = subprocess.run(
+        ["nvdisasm", "-c", str(cubin)], capture_output=True, text=True, check=True
+    ).stdout
+    ins, labels = _instructions(sass)
+    lp = loops(ins, labels)
+    out: dict[str, Any] = {"instructions": len(ins)}
+    if not lp:
+        return out
+    # Warp's grid-stride loop holds the step loop, which holds the stage loop
+    grid = lp[0]
+    step = _nested(lp, grid)
+    stage = _nested(lp, step) if step else None
+    if step:
+        out["step_loop"] = count_region(ins, *step)
+    if stage:
+        out["stage_loop"] = count_region(ins, *stage)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", default=["4"])
+    ap.add_argument("--caps", nargs="+", type=int, default=[0], help="register caps (0: none)")
+    ap.add_argument("--precision", default="fp32")
+    ap.add_argument("--out", default="", help="folder of the JSON ('' none)")
+    a = ap.parse_args()
+    if not shutil.which("ptxas"):
+        raise SystemExit("ptxas is not on the PATH (it comes with the CUDA toolkit)")
+    have_nvdisasm = shutil.which("nvdisasm") is not None
+    if not have_nvdisasm:
+        print("nvdisasm is not on the PATH: ptxas figures only (see this module's docstring)")
+
+    import warp_scsg as ws
+    from benchmarks.layouts import _resolved, _variant
+    from benchmarks.readme_table import layout_label
+    from warp_scsg.kernels.rk4 import KernelLayout
+    from warp_scsg.simulate import get_model, kernel_spec
+
+    spec = kernel_spec(get_model(ws.load_params()))
+    ver = subprocess.run(["ptxas", "--version"], capture_output=True, text=True).stdout
+    res: dict[str, Any] = {
+        "issue": 7,
+        "what": "static machine-code counts of the fused RK4 kernel (no GPU run)",
+        "date": _dt.datetime.now(_dt.UTC).isoformat(),
+        "ptxas": ver.strip().splitlines()[-1] if ver else None,
+        "precision": a.precision,
+        "variants": [],
+    }
+    for text in a.variants:
+        v = _resolved(_variant(text))
+        layout = KernelLayout(**v)
+        row: dict[str, Any] = {"variant": text, "label": layout_label(v), "builds": []}
+        with tempfile.TemporaryDirectory() as tmp:
+            ptx = ptx_for(layout, spec, a.precision, Path(tmp))
+            for cap in a.caps:
+                cubin = Path(tmp) / f"k{cap}.cubin"
+                b = ptxas(ptx, cubin, cap)
+                if have_nvdisasm:
+                    b["sass"] = sass_counts(cubin)
+                row["builds"].append(b)
+                st = b.get("sass", {}).get("stage_loop", {})
+                sp = b.get("sass", {}).get("step_loop", {})
+                print(
+                    f"{row['label']:60s} cap {cap or '-':>3} regs {b.get('registers')} "
+                    f"spill st/ld {b.get('spill_stores_B')}/{b.get('spill_loads_B')} B; "
+                    f"stage loop LDL {st.get('LDL')} STL {st.get('STL')}; step loop LDG "
+                    f"{sp.get('LDG')} STG {sp.get('STG')}, longest RMW chain "
+                    f"{sp.get('longest_global_rmw_chain')}",
+                    flush=True,
+                )
+        res["variants"].append(row)
+    if a.out:
+        stamp = res["date"][:16].replace(":", "")
+        path = Path(a.out) / f"sass_static_{stamp}.json"
+        os.makedirs(a.out, exist_ok=True)
+        path.write_text(json.dumps(res, indent=1))
+        print("wrote", path)
+
+
+if __name__ == "__main__":
+    main()
