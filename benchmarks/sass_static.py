@@ -167,6 +167,14 @@ def sass_counts(cubin: Path) -> dict[str, Any]:
         out["step_loop"] = count_region(ins, *step)
     if stage:
         out["stage_loop"] = count_region(ins, *stage)
+        # the stage loop's last barrier ends its exchanges: what follows runs at one
+        # stage a step (the statistics and history blocks), what precedes at every stage
+        # (with stats_shared the statistics exchange is itself a barrier, so there the
+        # statistics count in the first part)
+        bars = [a for a, t in ins if stage[0] <= a <= stage[1] and _opcode(t).startswith("BAR")]
+        if bars:
+            out["stage_loop_to_last_barrier"] = count_region(ins, stage[0], bars[-1])
+            out["stage_loop_after_last_barrier"] = count_region(ins, bars[-1] + 1, stage[1])
     return out
 
 
@@ -211,13 +219,15 @@ def main() -> None:
                 if have_nvdisasm:
                     b["sass"] = sass_counts(cubin)
                 row["builds"].append(b)
-                st = b.get("sass", {}).get("stage_loop", {})
-                sp = b.get("sass", {}).get("step_loop", {})
+                sa = b.get("sass", {})
+                st = sa.get("stage_loop_to_last_barrier", {})
+                af = sa.get("stage_loop_after_last_barrier", {})
+                sp = sa.get("step_loop", {})
                 print(
-                    f"{row['label']:60s} cap {cap or '-':>3} regs {b.get('registers')} "
-                    f"spill st/ld {b.get('spill_stores_B')}/{b.get('spill_loads_B')} B; "
-                    f"stage loop LDL {st.get('LDL')} STL {st.get('STL')}; step loop LDG "
-                    f"{sp.get('LDG')} STG {sp.get('STG')}, longest RMW chain "
+                    f"{row['label']}, cap {cap or '-'}: {b.get('registers')} registers, "
+                    f"spill stores/loads {b.get('spill_stores_B')}/{b.get('spill_loads_B')} B; "
+                    f"every stage LDL {st.get('LDL')} STL {st.get('STL')}; after the last "
+                    f"barrier LDL {af.get('LDL')} STL {af.get('STL')}; longest RMW chain "
                     f"{sp.get('longest_global_rmw_chain')}",
                     flush=True,
                 )

@@ -248,8 +248,8 @@ def simulate(
     per instance of the Warp kernel (None: 4 on a GPU, 1 on the CPU; docs/gpu.md);
     ``layout_options``: the lane layout's other knobs, passed to
     :class:`~warp_scsg.kernels.rk4.BatchedRK4` (``max_registers``, ``balance``,
-    ``rotate``, ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``shared_own``;
-    None: its defaults).
+    ``rotate``, ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
+    ``shared_own``; None: its defaults).
     """
     sim = params.simulation
     duration = sim.duration if duration is None else float(duration)
