@@ -168,7 +168,11 @@ def main() -> None:
         t0 = time.perf_counter()
         integ = BatchedRK4(spec, "fp32", a.device, **v)
         row["load_s"] = time.perf_counter() - t0
-        props = dict(wp.get_cuda_kernel_properties(integ.module.integrate, a.device))
+        props = (
+            dict(wp.get_cuda_kernel_properties(integ.module.integrate, a.device))
+            if a.device.startswith("cuda")
+            else {}  # registers and local memory are a CUDA build's
+        )
         row["kernel_properties"] = props
         run = integ.run(
             ck,

@@ -146,3 +146,24 @@ def jax_ok() -> bool:
     except Exception:  # noqa: BLE001
         return False
     return True
+
+
+def test_layouts_on_cpu(tmp_path, monkeypatch):
+    """benchmarks.layouts on the CPU device: the agreement check of a second layout
+    against the first, and the statistics-off timing, recorded in its JSON."""
+    from benchmarks import layouts
+
+    argv = ["layouts", "--device", "cpu", "--variants", "4", "4::ga", "--sizes", "40"]
+    argv += ["--stats-off-sizes", "40", "--check-n", "6", "--check-steps", "30"]
+    argv += ["--target-seconds", "0.01", "--out", str(tmp_path)]
+    monkeypatch.setattr(sys, "argv", argv)
+    layouts.main()
+    res = json.loads(next(tmp_path.glob("layouts_*.json")).read_text())
+    first, gather = res["variants"]
+    assert first["stats_gather"] is False and gather["stats_gather"] is True
+    # the same arithmetic with the memory accesses reordered (0.0 seen on the CPU)
+    agree = gather["agreement_vs_first"]
+    assert agree["status_equal"] and agree["cycles_equal"]
+    assert max(agree[k] for k in ("acc_mesh", "acc_scalar", "acc_lsc", "state")) < 1e-6
+    off = gather["rates_stats_off"][0]
+    assert off["stats"] is False and off["ok"] == 40
