@@ -50,6 +50,8 @@ _FLAGS = {
     "nostats": ("stats_shared", False),
     "ga": ("stats_gather", True),
     "noga": ("stats_gather", False),
+    "np": ("native_publish", True),
+    "nonp": ("native_publish", False),
 }
 
 
@@ -61,7 +63,8 @@ def _variant(text: str) -> dict[str, Any]:
     rotated to the stage times), 'accs' / 'ys' (the RK accumulator / step-start state in
     shared memory), 'lazy' (coordinates read just before use), 'stats' (the per-step
     statistics accumulated in shared memory during a launch), 'ga' (a lane's per-step
-    statistics read into locals at once and written back after); 'no' + flag turns one
+    statistics read into locals at once and written back after), 'np' (the exchange
+    tiles written by a native snippet at compile-time offsets); 'no' + flag turns one
     off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
     before LANE_DEFAULTS."""
     parts = text.split(":")

@@ -255,6 +255,7 @@ def layout_label(v: dict[str, Any]) -> str:
         ("lazy", "lazy reads"),
         ("stats_shared", "statistics shared"),
         ("stats_gather", "statistics gathered"),
+        ("native_publish", "native publish"),
     ):
         if v.get(knob):
             words.append(text)

@@ -329,6 +329,34 @@ def _gather_lines(lines: list[str]) -> list[str]:
     return loads + out + stores
 
 
+#: a thread's column published to an exchange tile (what ``native_publish`` replaces)
+_TILE_ASSIGN = re.compile(r"wp\.tile_assign\((T\w*), wp\.tile\((.*)\), offset=\(0, 0\)\)$")
+
+
+def _publish_lines(kind: str, rows: int) -> list[str]:
+    """A native function ``publish_<kind>(T, v, col)``: ``T[r, col] = v[r]`` for the
+    ``rows`` rows, then the block barrier, as ``wp.tile_assign(T, wp.tile(v))`` does
+    for the thread of column ``col``; the element's offset is the tile layout's
+    compile-time ``index_from_coord``, so no per-row address stays live
+    (``native_publish``)."""
+    body = [f"T.data(wp::tile_coord({r}, col)) = v[{r}];" for r in range(rows)]
+    return [
+        f'PUBLISH_{kind} = """',
+        *body,
+        "WP_TILE_SYNC();",
+        '"""',
+        "",
+        "",
+        f"@wp.func_native(PUBLISH_{kind})",
+        f"def publish_{kind}(T: wp.tile(dtype=REAL, shape=({rows}, BLOCK)), v: Vec{kind}, "
+        "col: int):",
+        f'    """Column ``col`` of tile T := v, then the block barrier (rows: {rows})."""',
+        "    ...",
+        "",
+        "",
+    ]
+
+
 def _lane_dispatch(lanes: int, name: str, sig: str, ret: str, call: str, default: str) -> list[str]:
     """A function that runs lane ``lane``'s variant of ``name``.
 
@@ -404,6 +432,7 @@ def generate_lane_source(
     lazy: bool = False,
     stats_shared: bool = False,
     stats_gather: bool = False,
+    native_publish: bool = False,
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
@@ -434,6 +463,14 @@ def generate_lane_source(
     restrict, so the compiler keeps each load behind the store before it, and every
     update pays a full memory round trip in turn. The accumulators a mesh cycle's end
     alone touches stay global (:func:`_gather_lines`). The same numbers.
+    ``native_publish``: a thread's column of an exchange tile is written by a native
+    snippet, element ``(r, col)`` at the tile's compile-time row stride, then the block
+    barrier, instead of ``wp.tile_assign(T, wp.tile(v))``. Warp's assign maps register
+    ``r`` of thread ``tid`` to ``linear = tid + r * BLOCK`` and back to a coordinate by
+    division and remainder by the tile's shape; the compiler does not know ``tid <
+    BLOCK``, so it keeps a remainder by the tile size for every row, hoists the 37
+    resulting addresses out of the time loop and spills them (reloaded at every
+    exchange). The same stores, so the same numbers (:func:`_publish_lines`).
     """
     if stats_shared and stats_gather:
         raise ValueError("stats_gather applies to the global accumulators: not with stats_shared")
@@ -544,6 +581,13 @@ def generate_lane_source(
         a(f"VecS = wp.types.vector(length={n_stat}, dtype=REAL)")
     a("")
     a("")
+    if native_publish:
+        L += _publish_lines("P", P1)
+        L += _publish_lines("F", P2)
+        if rotate:
+            L += _publish_lines("B", n_base)
+        if stats_shared:
+            L += _publish_lines("S", n_stat)
     params = ", ".join(
         f"{name}: wp.array2d(dtype={'wp.float64' if name == 'omega0' else 'REAL'})"
         for name in INPUT_NAMES
@@ -970,4 +1014,9 @@ def generate_lane_source(
             for q, key in enumerate(stat_rows[ln]):
                 a(f"            {stat_global(key, 'inst')} = TS[{q}, {col(ln)}]")
     a("")
+    if native_publish:
+        kind = {"T1": "P", "TA": "P", "TY": "P", "T2": "F", "TB": "B", "TR": "B", "TS": "S"}
+        L = [_TILE_ASSIGN.sub(lambda m: f"publish_{kind[m[1]]}({m[1]}, {m[2]}, tid)", x) for x in L]
+        if any("wp.tile_assign(" in x for x in L):
+            raise AssertionError("native_publish left a tile_assign in the kernel")
     return "\n".join(L) + "\n"

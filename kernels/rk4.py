@@ -102,6 +102,7 @@ LANE_DEFAULTS = {
     "lazy": True,
     "stats_shared": False,
     "stats_gather": False,
+    "native_publish": False,
 }
 #: what the one-thread layout is (it has none of the lane knobs)
 _ONE_THREAD = {
@@ -112,6 +113,7 @@ _ONE_THREAD = {
     "lazy": False,
     "stats_shared": False,
     "stats_gather": False,
+    "native_publish": False,
 }
 
 
@@ -140,6 +142,7 @@ class KernelLayout:
     lazy: bool | None = None
     stats_shared: bool | None = None
     stats_gather: bool | None = None
+    native_publish: bool | None = None
 
     def __post_init__(self) -> None:
         fixed = _ONE_THREAD if self.lanes == 1 else LANE_DEFAULTS
@@ -178,6 +181,7 @@ class KernelLayout:
                 ("lz", self.lazy),
                 ("st", self.stats_shared),
                 ("ga", self.stats_gather),
+                ("np", self.native_publish),
             )
             if on
         )
@@ -320,8 +324,8 @@ class BatchedRK4:
     2..8 split each instance's state and forces over that many warps of a block
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
     compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
-    ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared`` and ``stats_gather`` are the lane
-    layout's knobs
+    ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather`` and
+    ``native_publish`` are the lane layout's knobs
     (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
     CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
     for testing.
@@ -342,6 +346,7 @@ class BatchedRK4:
         lazy: bool | None = None,
         stats_shared: bool | None = None,
         stats_gather: bool | None = None,
+        native_publish: bool | None = None,
     ):
         device = resolve_device(device)
         lanes_given = lanes is not None
@@ -365,6 +370,7 @@ class BatchedRK4:
             "lazy": lazy,
             "stats_shared": stats_shared,
             "stats_gather": stats_gather,
+            "native_publish": native_publish,
         }
         limit = None
         if device.startswith("cuda") and lanes > 1:

@@ -36,6 +36,7 @@ PLAIN = {
     "lazy": False,
     "stats_shared": False,
     "stats_gather": False,
+    "native_publish": False,
 }
 
 
@@ -58,13 +59,15 @@ def fp64_one(params, inputs):
 
 
 #: the layouts the tests run: the default, the plain one, the default with the
-#: statistics gathered into locals and with the statistics in shared memory
+#: statistics gathered into locals and the exchange tiles written natively, with the
+#: statistics in shared memory, and with the step-start state and the statistics in
+#: shared memory written natively (every tile a native publish writes)
 LAYOUTS = {
     "default": None,
     "plain": PLAIN,
-    "gather": {"stats_gather": True},
+    "gather": {"stats_gather": True, "native_publish": True},
     "stats": {"stats_shared": True},
-    "yshared": {"y_shared": True, "stats_shared": True},
+    "yshared": {"y_shared": True, "stats_shared": True, "native_publish": True},
 }
 
 
