@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -52,7 +53,7 @@ def _guard(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namesp
             hint = f"; finished batches are kept, resume with 'scsg study resume {store}'"
             _err("interrupted" + (hint if store else ""))
             return EXIT_INTERRUPTED
-        except StudyError as exc:
+        except (StudyError, FileExistsError) as exc:
             _err(str(exc))
             return EXIT_INPUT
         except StoreLockedError as exc:
@@ -97,7 +98,23 @@ def _load(study_arg: str | None, instances: int | None) -> Any:
     return st
 
 
+#: what --device may name
+_DEVICE = re.compile(r"^(auto|cpu|numpy|cuda(:\d+)?)$")
+
+
 def _run_opts(args: argparse.Namespace) -> dict[str, Any]:
+    """The runner's options from the command line, refused here when out of range (a
+    typo must not start a study or end as an internal error)."""
+    if args.device is not None and not _DEVICE.match(args.device):
+        raise StudyError(f"--device: use auto, cpu, numpy or cuda:N, got {args.device!r}")
+    if args.workers is not None and args.workers < 1:
+        raise StudyError(f"--workers: must be >= 1, got {args.workers}")
+    if args.batch_size is not None and args.batch_size < 0:
+        raise StudyError(
+            f"--batch-size: must be >= 0 (0: sized to the device), got {args.batch_size}"
+        )
+    if args.max_batches is not None and args.max_batches < 1:
+        raise StudyError(f"--max-batches: must be >= 1, got {args.max_batches}")
     return dict(
         device=args.device,
         precision=args.precision,

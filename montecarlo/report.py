@@ -29,6 +29,7 @@ import importlib
 import io
 import json
 import math
+import os
 import platform
 import time
 import tomllib
@@ -556,14 +557,64 @@ def _fig(nrows: int, ncols: int, figsize: tuple[float, float]):
     return fig, axes
 
 
+#: marks a page written by write_report (a page without it is never replaced)
+GENERATOR = "warp-scsg report"
+#: in ``figures/``: the names of the figures the last report wrote there
+_MANIFEST = ".scsg-report-figures.json"
+
+
+def check_report_dir(out_dir: str | Path) -> Path:
+    """``out_dir`` as a place :func:`write_report` may write to, else FileExistsError:
+    a ``report.html`` there must be one an earlier report wrote (it is replaced), and
+    ``figures`` must be a folder; other files are never touched."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"{out} exists and is a file; the report needs a folder")
+    page = out / "report.html"
+    if page.exists():
+        try:
+            head = page.read_text(encoding="utf-8", errors="replace")[:2000]
+        except OSError as exc:
+            raise FileExistsError(
+                f"{page}: cannot read it ({exc}); refusing to replace it"
+            ) from None
+        if f"name='generator' content='{GENERATOR}'" not in head:
+            raise FileExistsError(
+                f"{page} exists and was not written by scsg report; refusing to replace it "
+                "(choose another --out)"
+            )
+    figs = out / "figures"
+    if figs.exists() and not figs.is_dir():
+        raise FileExistsError(f"{figs} exists and is a file; refusing to replace it")
+    return out
+
+
 class _Figures:
+    """The report's PNGs in ``out_dir/figures``; those the previous report wrote there
+    (listed in its manifest) are removed first, any other file is left alone."""
+
     def __init__(self, out_dir: Path, dpi: int = 0):
         self.dir = out_dir / "figures"
         self.dir.mkdir(parents=True, exist_ok=True)
-        for old in self.dir.glob("*.png"):
-            old.unlink()
+        manifest = self.dir / _MANIFEST
+        try:
+            old = json.loads(manifest.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = []
+        for name in old if isinstance(old, list) else []:
+            p = self.dir / str(name)
+            # only plain names of PNGs in this folder, as the report writes them
+            if p.name == name and p.suffix == ".png" and p.is_file():
+                p.unlink()
+        manifest.unlink(missing_ok=True)
         self.dpi = dpi or FIG_DPI
         self.items: list[_Figure] = []
+
+    def write_manifest(self) -> None:
+        names = [f.name for f in self.items]
+        tmp = self.dir / (_MANIFEST + ".tmp")
+        tmp.write_text(json.dumps(names), encoding="utf-8")
+        os.replace(tmp, self.dir / _MANIFEST)
 
     def add(self, fig: Figure, name: str, caption: str) -> _Figure:
         buf = io.BytesIO()
@@ -573,6 +624,7 @@ class _Figures:
         (self.dir / fname).write_bytes(png)
         item = _Figure(fname, caption, png)
         self.items.append(item)
+        self.write_manifest()  # so that an interrupted report's figures are known too
         return item
 
 
@@ -1391,7 +1443,7 @@ def write_report(store_path: str | Path, out_dir: str | Path) -> Path:
     ``out_dir/figures/NN_name.png``.  Returns the path of the HTML page.
     """
     t_start = time.perf_counter()
-    out = Path(out_dir)
+    out = check_report_dir(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     contents = read_store(store_path)
     data = load_study_data(contents)
@@ -1477,10 +1529,14 @@ def write_report(store_path: str | Path, out_dir: str | Path) -> Path:
     )
     page = (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        f"<meta name='generator' content='{GENERATOR}'>"
         f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>"
         + "\n".join(body)
         + "</body></html>"
     )
     path = out / "report.html"
-    path.write_text(page, encoding="utf-8")
+    check_report_dir(out)  # again: something may have appeared there during the report
+    tmp = out / "report.html.tmp"
+    tmp.write_text(page, encoding="utf-8")
+    os.replace(tmp, path)
     return path

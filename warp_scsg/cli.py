@@ -38,6 +38,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     import warp_scsg as ws
 
+    from .results_io import check_simulation_target, write_simulation
+
+    if args.instances < 1:
+        raise CliError(f"--instances: must be >= 1, got {args.instances}")
+    if args.history_instances < 0:
+        raise CliError(f"--history-instances: must be >= 0, got {args.history_instances}")
+    if not (args.history_dt > 0 and np.isfinite(args.history_dt)):
+        raise CliError(f"--history-dt: must be a positive number of seconds, got {args.history_dt}")
+    # before the run, not after it: a refused --out must not cost the simulation
+    check_simulation_target(Path(args.out), args.overwrite)
     params = _params(args.params)
     n = args.instances
     inp = (ws.InstanceInputs.error_free if args.error_free else ws.InstanceInputs.nominal)(
@@ -65,18 +75,26 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     )
     if not args.quiet:
         print(file=sys.stderr)
-    from .results_io import write_simulation
-
-    path = write_simulation(res, params, inp, Path(args.out))
+    path = write_simulation(res, params, inp, Path(args.out), overwrite=args.overwrite)
     s = res.stats
+    # a stage whose window held no whole mesh cycle has no load-sharing estimate (its
+    # accumulators are 0, below the floor of 1 of eq. 30): null, not a number
+    cycles = np.asarray(s["n_cycles"][0])
+
+    def lsc(name: str) -> list[float | None]:
+        return [
+            round(float(h), 4) if c > 0 else None for h, c in zip(s[name][0], cycles, strict=True)
+        ]
+
     summary = {
         "store": str(path),
         "device": res.meta["device"],
         "dt": res.meta["dt"],
         "steps": res.meta["n_steps"],
         "status": s["status"].tolist(),
-        "H_sp (stage 3, 4)": np.round(s["H_sp"][0], 4).tolist(),
-        "H_rp (stage 3, 4)": np.round(s["H_rp"][0], 4).tolist(),
+        "H_sp (stage 3, 4)": lsc("H_sp"),
+        "H_rp (stage 3, 4)": lsc("H_rp"),
+        "mesh cycles (stage 3, 4)": cycles.tolist(),
         "stator_current_rms_A": round(float(s["stator_current_rms"][0]), 3),
         "torque_em_mean_Nm": round(float(s["torque_em_mean"][0]), 1),
         "drum_torque_mean_kNm": round(float(s["drum_torque_mean"][0]) / 1e3, 2),
@@ -137,8 +155,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--history-dt", type=float, default=1e-4, help="history spacing [s]")
     s.add_argument("--error-free", action="store_true", help="no STE or other error")
     s.add_argument("--out", required=True, help="output store (.zarr)")
+    s.add_argument(
+        "--overwrite", action="store_true", help="replace an earlier simulation store at --out"
+    )
     s.add_argument("--quiet", action="store_true")
-    s.set_defaults(func=cmd_simulate)
+    # the store is written once the run is done: an interrupted run leaves nothing
+    s.set_defaults(func=cmd_simulate, interrupted="nothing was written")
 
     p = sub.add_parser("params", help="gearbox parameter files")
     psub = p.add_subparsers(dest="params_command", required=True)
@@ -154,7 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", default="docs/validation")
     v.add_argument("--quick", action="store_true", help="short runs (as in the test suite)")
     v.add_argument("--device", default="auto")
-    v.set_defaults(func=cmd_validate)
+    v.set_defaults(func=cmd_validate, interrupted="the page was not rewritten")
 
     try:
         from .montecarlo import cli as mc_cli
@@ -181,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
-        print("error: interrupted; finished work is kept", file=sys.stderr)
+        note = getattr(args, "interrupted", None)
+        print(f"error: interrupted{'; ' + note if note else ''}", file=sys.stderr)
         return 130
 
 

@@ -13,7 +13,10 @@ from .assembly import MEMBER_NAMES, MESH_NAMES
 from .inputs import InstanceInputs
 from .params import GearboxParams
 
-__all__ = ["write_simulation", "stats_dims"]
+__all__ = ["write_simulation", "check_simulation_target", "stats_dims", "SIMULATION_KIND"]
+
+#: the ``kind`` attribute of a store written by :func:`write_simulation`
+SIMULATION_KIND = "warp_scsg.simulation"
 
 _DIMS = {
     (2,): ("stage",),
@@ -36,11 +39,63 @@ def stats_dims(name: str, arr: np.ndarray, lead: str = "instance") -> tuple[str,
     raise ValueError(f"no dims for {name} of shape {arr.shape}")
 
 
-def write_simulation(res, params: GearboxParams, inputs: InstanceInputs, path: Path) -> Path:
-    """Write ``res`` (a SimulationResult) to ``path`` (a .zarr folder), atomically."""
+def _store_kind(path: Path) -> str | None:
+    """The ``kind`` attribute of the Zarr store at ``path`` ('' if it has none), or None
+    where ``path`` is not a Zarr store (format 2 ``.zattrs`` or format 3 ``zarr.json``)."""
+    for name, key in ((".zattrs", None), ("zarr.json", "attributes")):
+        f = path / name
+        if f.is_file():
+            try:
+                meta = json.loads(f.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                return ""
+            attrs = meta if key is None else meta.get(key, {})
+            kind = attrs.get("kind") if isinstance(attrs, dict) else None
+            return "" if kind is None else str(kind)
+    return None
+
+
+def check_simulation_target(path: str | Path, overwrite: bool = False) -> Path:
+    """``path`` as a place :func:`write_simulation` may write to, else FileExistsError.
+
+    A new path is fine; an existing one only if it is a store an earlier
+    :func:`write_simulation` wrote and ``overwrite`` is set. A file, a folder of
+    something else or another program's Zarr store is never replaced.
+    """
+    path = Path(path)
+    if not path.exists():
+        return path
+    if not path.is_dir():
+        raise FileExistsError(f"{path} exists and is a file, not a store; refusing to replace it")
+    kind = _store_kind(path)
+    if kind != SIMULATION_KIND:
+        what = (
+            "a folder that is not a Zarr store"
+            if kind is None
+            else "a Zarr store that scsg simulate did not write"
+        )
+        raise FileExistsError(f"{path} exists and is {what}; refusing to replace it")
+    if not overwrite:
+        raise FileExistsError(
+            f"{path} holds an earlier simulation; pass --overwrite (overwrite=True) to "
+            "replace it, or choose another path"
+        )
+    return path
+
+
+def write_simulation(
+    res, params: GearboxParams, inputs: InstanceInputs, path: Path, overwrite: bool = False
+) -> Path:
+    """Write ``res`` (a SimulationResult) to ``path`` (a .zarr folder), atomically.
+
+    An existing ``path`` is replaced only where it is an earlier simulation store and
+    ``overwrite`` is set (:func:`check_simulation_target`); nothing else is deleted.
+    """
     import xarray as xr
 
     from . import __version__
+
+    path = check_simulation_target(path, overwrite)
 
     data = {}
     for k, v in res.stats.items():
@@ -57,7 +112,7 @@ def write_simulation(res, params: GearboxParams, inputs: InstanceInputs, path: P
     ds = xr.Dataset(data, coords=coords)
     ds.attrs.update(
         {
-            "kind": "warp_scsg.simulation",
+            "kind": SIMULATION_KIND,
             "package_version": __version__,
             "params_toml": params.source_text,
             "meta": json.dumps(
@@ -68,15 +123,14 @@ def write_simulation(res, params: GearboxParams, inputs: InstanceInputs, path: P
             ),
         }
     )
-    path = Path(path)
-    if path.exists() and not (path / ".zattrs").exists() and not (path / "zarr.json").exists():
-        raise OSError(f"{path} exists and is not a Zarr store; refusing to overwrite it")
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     if tmp.exists():
         shutil.rmtree(tmp)
     # Zarr format 2: its fixed-length string type (mesh names) is specified there
     ds.to_zarr(tmp, mode="w", zarr_format=2, consolidated=True)
     if path.exists():
+        # checked again: the run may have taken long, and something else may be there now
+        check_simulation_target(path, overwrite)
         shutil.rmtree(path)
     os.replace(tmp, path)
     return path

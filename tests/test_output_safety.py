@@ -1,0 +1,162 @@
+"""What the command line and the writers never delete, and the inputs they refuse
+before any work is done (scsg simulate, scsg study run, scsg report)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import pytest
+from test_report_synthetic import make_store
+
+from warp_scsg import cli
+from warp_scsg.montecarlo.report import GENERATOR, write_report
+from warp_scsg.results_io import SIMULATION_KIND, check_simulation_target
+
+
+def _main(argv: list[str]) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = cli.main(argv)
+    return rc, err.getvalue()
+
+
+def _simulate(out, *extra: str) -> tuple[int, str]:
+    # the fp64 NumPy reference: no kernel to compile, 50 steps
+    argv = ["simulate", "--duration", "0.001", "--device", "numpy", "--quiet"]
+    return _main([*argv, "--out", str(out), *extra])
+
+
+def _foreign_zarr(path):
+    path.mkdir()
+    (path / ".zattrs").write_text(json.dumps({"owner": "someone else"}))
+    (path / ".zgroup").write_text(json.dumps({"zarr_format": 2}))
+    (path / "precious").write_text("data")
+    return path
+
+
+def test_simulate_never_replaces_another_store_or_a_file(tmp_path):
+    store = _foreign_zarr(tmp_path / "other.zarr")
+    rc, err = _simulate(store, "--overwrite")
+    assert rc == 2 and "scsg simulate did not write" in err, err
+    assert (store / "precious").read_text() == "data"
+    plain = tmp_path / "notes.txt"
+    plain.write_text("mine")
+    rc, err = _simulate(plain)
+    assert rc == 2 and "is a file" in err, err
+    assert plain.read_text() == "mine"
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    (folder / "a.txt").write_text("x")
+    rc, err = _simulate(folder, "--overwrite")
+    assert rc == 2 and "not a Zarr store" in err, err
+    assert (folder / "a.txt").exists()
+
+
+def test_simulate_replaces_its_own_store_only_when_asked(tmp_path):
+    out = tmp_path / "sim.zarr"
+    rc, err = _simulate(out)
+    assert rc == 0, err
+    assert json.loads((out / ".zattrs").read_text())["kind"] == SIMULATION_KIND
+    before = (out / ".zattrs").stat().st_mtime_ns
+    rc, err = _simulate(out)
+    assert rc == 2 and "--overwrite" in err, err
+    assert (out / ".zattrs").stat().st_mtime_ns == before
+    rc, err = _simulate(out, "--overwrite")
+    assert rc == 0, err
+    assert check_simulation_target(out, overwrite=True) == out
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--instances", "0"], "--instances: must be >= 1"),
+        (["--instances", "-2"], "--instances: must be >= 1"),
+        (["--history-instances", "-1"], "--history-instances: must be >= 0"),
+        (["--history-dt=-1"], "--history-dt: must be a positive"),
+        (["--history-dt", "nan"], "--history-dt: must be a positive"),
+    ],
+)
+def test_simulate_refuses_bad_counts_before_running(tmp_path, extra, message):
+    rc, err = _simulate(tmp_path / "s.zarr", *extra)
+    assert rc == 2 and message in err, err
+    assert not (tmp_path / "s.zarr").exists()
+
+
+def test_simulate_interrupt_says_nothing_was_written(tmp_path, monkeypatch):
+    import warp_scsg
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(warp_scsg, "simulate", interrupted)
+    rc, err = _simulate(tmp_path / "s.zarr")
+    assert rc == 130 and "interrupted; nothing was written" in err, err
+    assert not (tmp_path / "s.zarr").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--device", "bogus"], "--device: use auto, cpu, numpy or cuda:N"),
+        (["--workers", "0"], "--workers: must be >= 1"),
+        (["--workers", "-1"], "--workers: must be >= 1"),
+        (["--batch-size", "-5"], "--batch-size: must be >= 0"),
+        (["--max-batches", "0"], "--max-batches: must be >= 1"),
+        (["--max-batches", "-1"], "--max-batches: must be >= 1"),
+    ],
+)
+def test_study_run_refuses_bad_options_before_creating_a_store(tmp_path, extra, message):
+    out = tmp_path / "st"
+    rc, err = _main(["study", "run", "--instances", "1", "--out", str(out), *extra])
+    assert rc == 2 and message in err, err
+    assert not out.exists()
+
+
+def test_report_keeps_files_it_did_not_write(tmp_path):
+    store = make_store(tmp_path / "s.store", histories=False)
+    out = tmp_path / "mine"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "holiday.png").write_bytes(b"photo")
+    (out / "report.html").write_text("<html>my own page</html>")
+    with pytest.raises(FileExistsError, match="not written by scsg report"):
+        write_report(store, out)
+    assert (out / "report.html").read_text() == "<html>my own page</html>"
+    assert (out / "figures" / "holiday.png").read_bytes() == b"photo"
+    # through the command line: a one-line input error, nothing touched
+    rc, err = _main(["report", str(store), "--out", str(out)])
+    assert rc == 2 and "not written by scsg report" in err, err
+    assert (out / "figures" / "holiday.png").read_bytes() == b"photo"
+
+
+def test_report_replaces_its_own_page_and_figures_only(tmp_path):
+    store = make_store(tmp_path / "s.store", histories=False)
+    out = tmp_path / "out"
+    page = write_report(store, out)
+    assert f"content='{GENERATOR}'" in page.read_text(encoding="utf-8")
+    figs = out / "figures"
+    first = sorted(p.name for p in figs.glob("*.png"))
+    assert first, "the report wrote no figures"
+    (figs / "holiday.png").write_bytes(b"photo")
+    (figs / first[0]).write_bytes(b"stale figure of the last report")
+    write_report(store, out)
+    # the last report's figures are written anew; a file of someone else's stays
+    assert (figs / "holiday.png").read_bytes() == b"photo"
+    assert (figs / first[0]).read_bytes().startswith(b"\x89PNG")
+    assert sorted(p.name for p in figs.glob("*.png")) == sorted([*first, "holiday.png"])
+
+
+def test_simulate_prints_no_load_sharing_without_a_whole_mesh_cycle(tmp_path):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        rc = cli.main(
+            ["simulate", "--duration", "0.001", "--device", "numpy", "--quiet"]
+            + ["--out", str(tmp_path / "s.zarr")]
+        )
+    assert rc == 0
+    summary = json.loads(out.getvalue())
+    # 1 ms holds no whole stage-3 or stage-4 mesh cycle (hundreds of Hz at most)
+    assert summary["mesh cycles (stage 3, 4)"] == [0, 0]
+    assert summary["H_sp (stage 3, 4)"] == [None, None]
+    assert summary["H_rp (stage 3, 4)"] == [None, None]
