@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -178,7 +179,7 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
                 f"{_fmt(t.get('e2e_seconds'))} s | "
                 f"{_fmt(sm['e2e_wall_s_warm_cache'])} s warm kernel cache{cold_txt} "
                 f"({e2e.get('path', '')}) | "
-                f"{'yes' if sm.get('target_e2e_met_warm_cache') else 'no'} |"
+                f"{_e2e_met(sm)} |"
             )
         a("")
         facts = []
@@ -236,6 +237,15 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
     if src:
         a("Source: " + ", ".join(f"`benchmarks/results/{p[0].name}`" for p in src))
     return "\n".join(out)
+
+
+def _e2e_met(sm: dict[str, Any]) -> str:
+    """The end-to-end target's verdict, warm and (where estimated) cold kernel cache."""
+    warm = "yes" if sm.get("target_e2e_met_warm_cache") else "no"
+    if sm.get("e2e_wall_s_cold_cache_estimate") is None:
+        return warm
+    cold = "yes" if sm.get("target_e2e_met_cold_cache") else "no"
+    return f"warm: {warm}; cold: {cold}"
 
 
 def layout_label(v: dict[str, Any]) -> str:
@@ -310,22 +320,58 @@ def _layouts_table(runs: list[tuple[Path, dict[str, Any]]], window_s: float) -> 
     return "\n".join(out)
 
 
-def main(argv: list[str] | None = None) -> None:
+#: the README's generated part lies between these lines
+MARKERS = ("<!-- BENCHMARK-TABLE -->", "<!-- /BENCHMARK-TABLE -->")
+
+
+def render_all(results: Path) -> str:
+    """Every table the README shows, from the JSON files in ``results``."""
+    got = latest(results)
+    gpus = latest_gpu_per_card(results) or [None]
+    # the CPU rows once, with the first (target) card's ratios
+    parts = [render(gpu, got["cpu"] if k == 0 else None) for k, gpu in enumerate(gpus)]
+    lay = render_layouts(results)
+    if lay:
+        parts.append(lay)
+    return "\n\n".join(parts)
+
+
+def splice(readme: str, tables: str) -> str:
+    """``readme`` with the text between :data:`MARKERS` replaced by ``tables``."""
+    start, end = MARKERS
+    i, j = readme.find(start), readme.find(end)
+    if i < 0 or j < i:
+        raise ValueError(f"the README has no {start} ... {end} block")
+    return readme[: i + len(start)] + "\n" + tables.rstrip("\n") + "\n" + readme[j:]
+
+
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="README tables from benchmarks/results")
     ap.add_argument("--results", default="benchmarks/results")
+    ap.add_argument("--write", metavar="README", help="put the tables into this README")
+    ap.add_argument(
+        "--check", metavar="README", help="exit 1 if this README's tables are not the current ones"
+    )
     a = ap.parse_args(argv)
-    got = latest(Path(a.results))
-    gpus = latest_gpu_per_card(Path(a.results)) or [None]
-    for k, gpu in enumerate(gpus):
-        if k:
-            print()
-        # the CPU rows once, with the first (target) card's ratios
-        print(render(gpu, got["cpu"] if k == 0 else None))
-    lay = render_layouts(Path(a.results))
-    if lay:
-        print()
-        print(lay)
+    tables = render_all(Path(a.results))
+    if a.check:
+        text = Path(a.check).read_text(encoding="utf-8")
+        if splice(text, tables) != text:
+            print(f"{a.check}: the benchmark tables are out of date; run with --write")
+            return 1
+        print(f"{a.check}: benchmark tables up to date")
+        return 0
+    if a.write:
+        path = Path(a.write)
+        new = splice(path.read_text(encoding="utf-8"), tables)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text(new, encoding="utf-8")
+        os.replace(tmp, path)
+        print(f"wrote the tables into {path}")
+        return 0
+    print(tables)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

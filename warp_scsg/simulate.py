@@ -249,7 +249,7 @@ def simulate(
     ``layout_options``: the lane layout's other knobs, passed to
     :class:`~warp_scsg.kernels.rk4.BatchedRK4` (``max_registers``, ``balance``,
     ``rotate``, ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
-    ``shared_own``; None: its defaults).
+    ``native_publish``, ``shared_own``; None: its defaults).
     """
     sim = params.simulation
     duration = sim.duration if duration is None else float(duration)
