@@ -6,8 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+import jax
 import numpy as np
-import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -54,8 +54,9 @@ def test_cpu_peers_smoke(params):
 
 
 def test_jax_peer_agrees_with_reference(params):
-    pytest.importorskip("jax")
     from benchmarks import jax_peer
+
+    assert jax.devices(), "JAX sees no device"
 
     res = jax_peer.check_agreement(params, n=2, duration=0.004, warp_device=None)
     assert res["n_steps"] == 200
@@ -64,8 +65,9 @@ def test_jax_peer_agrees_with_reference(params):
 
 
 def test_throughput_cli_cpu_and_table(tmp_path):
-    """The CPU run of the CLI writes its JSON; the README table renders from it."""
-    have_jax = jax_ok()
+    """The CPU run of the CLI writes its JSON; the README table renders from it.
+
+    JAX is a dev dependency: its peer runs here (no --no-jax), and must succeed."""
     argv = [
         "--cpu",
         "--out",
@@ -91,8 +93,6 @@ def test_throughput_cli_cpu_and_table(tmp_path):
         "--target-seconds",
         "0.01",
     ]
-    if not have_jax:
-        argv.append("--no-jax")
     throughput.main(argv)
     files = list(tmp_path.glob("throughput_*.json"))
     assert len(files) == 1
@@ -100,9 +100,9 @@ def test_throughput_cli_cpu_and_table(tmp_path):
     assert res["kind"] == "cpu"
     peers = {r["peer"] for r in res["cpu_peers"]["rows"]}
     assert peers == {"warp_cpu", "numpy_rk4_fp64", "scipy_solve_ivp_rk45"}
-    if have_jax:
-        assert res["jax_agreement"]["ok"]
-        assert res["jax_sweep"]["rows"][0]["instance_steps_per_s"] > 0
+    assert res["jax_agreement"].get("ok") is True, res["jax_agreement"]
+    assert "error" not in res["jax_sweep"], res["jax_sweep"]
+    assert res["jax_sweep"]["rows"][0]["instance_steps_per_s"] > 0, res["jax_sweep"]
     text = readme_table.render(None, (files[0], res))
     assert "| path | device |" in text and "NumPy RK4" in text
 
@@ -131,6 +131,8 @@ def test_gpu_sections_survive_on_cpu(tmp_path):
     )
     res = json.loads(next(tmp_path.glob("throughput_*.json")).read_text())
     assert "error" in res["kernel_properties"]  # a CUDA-only query, recorded, not raised
+    # --no-jax: no JAX section is run or recorded
+    assert "jax_sweep" not in res and "jax_agreement" not in res
     assert res["warp_gpu_sweep"]["rows"][0]["ok"] == 2
     assert res["ceilings"]["fp32_fma_flops_per_s"] > 0
     assert res["e2e_study"]["returncode"] == 0, res["e2e_study"]
@@ -138,14 +140,6 @@ def test_gpu_sections_survive_on_cpu(tmp_path):
     assert np.isfinite(res["summary"]["warp_best"]["instance_steps_per_s"])
     gpu = (next(tmp_path.glob("throughput_*.json")), res)
     assert "Warp kernel" in readme_table.render(gpu, None)
-
-
-def jax_ok() -> bool:
-    try:
-        import jax  # noqa: F401
-    except Exception:  # noqa: BLE001
-        return False
-    return True
 
 
 def test_layouts_on_cpu(tmp_path, monkeypatch):

@@ -5,7 +5,9 @@ each make it invalid: a value replaced by a wrong type, a non-physical number
 (zero, negative, NaN, infinity), a key renamed or dropped, a list shortened,
 tooth counts that do not assemble, or broken TOML. The loader must raise
 ``ParameterError`` with a one-line message; the CLI (in-process) must exit
-non-zero with one line on stderr and no traceback.
+non-zero with one line on stderr and no traceback. Every generated file must be
+refused: replacements that the schema legitimately accepts (``ACCEPTED``) are
+never drawn, and ``test_single_replacements`` checks that list both ways.
 """
 
 from __future__ import annotations
@@ -23,29 +25,50 @@ from warp_scsg.params import ParameterError, default_params_text, loads_params
 
 BASE = tomllib.loads(default_params_text())
 N_EXAMPLES = 1000
-COUNTS = {"loader": 0, "cli": 0}
+FUZZ = settings(max_examples=N_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
 
 # value paths (section, key) of the base file
 PATHS = [(s, k) for s, t in BASE.items() if isinstance(t, dict) for k in t]
-BAD_VALUES = st.sampled_from(
-    [
-        '"text"',
-        "true",
-        "0",
-        "-1",
-        "0.0",
-        "-3.5",
-        "nan",
-        "inf",
-        "-inf",
-        "[]",
-        "[1, 2]",
-        '["a"]',
-        "{a = 1}",
-        "1e400",
-        "[[1.0]]",
-    ]
+BAD_VALUES = (
+    '"text"',
+    "true",
+    "0",
+    "-1",
+    "0.0",
+    "-3.5",
+    "nan",
+    "inf",
+    "-inf",
+    "[]",
+    "[1, 2]",
+    '["a"]',
+    "{a = 1}",
+    "1e400",
+    "[[1.0]]",
 )
+
+
+def _accepted(sec: str, key: str) -> tuple[str, ...]:
+    """The entries of BAD_VALUES that are valid for ``sec.key`` by the schema's ranges."""
+    base = BASE[sec][key]
+    ok: list[str] = []
+    if (sec, key) in {
+        ("mesh", "damping_ratio"),  # [0, 1)
+        ("bearing", "damping_ratio"),  # [0, 1)
+        ("shafts", "damping_ratio"),  # [0, 1)
+        ("drum", "traction_speed_m_per_min"),  # [0, 20] m/min
+        ("drum", "pick_angle_deg"),  # [0, 90) deg
+    }:
+        ok += ["0", "0.0"]
+    if (sec, key) == ("parallel", "layout_angle_deg"):  # a direction: any finite angle
+        ok += ["0", "-1", "0.0", "-3.5"]
+    if isinstance(base, list) and len(base) == 2 and all(isinstance(x, float) for x in base):
+        ok.append("[1, 2]")  # two positive numbers where two positive numbers are asked for
+    return tuple(ok)
+
+
+#: (section, key) -> replacements from BAD_VALUES that leave the file valid
+ACCEPTED = {(s, k): _accepted(s, k) for s, k in PATHS if _accepted(s, k)}
 
 
 def _render(data: dict) -> str:
@@ -81,7 +104,10 @@ def mutation(draw, data: dict) -> None:
         return
     sec, key = draw(st.sampled_from(paths))
     if kind == "value":
-        data[sec][key] = "@raw:" + draw(BAD_VALUES)
+        allowed = ACCEPTED.get((sec, key), ())
+        data[sec][key] = "@raw:" + draw(
+            st.sampled_from([v for v in BAD_VALUES if v not in allowed])
+        )
     elif kind == "rename":
         data[sec][key + draw(st.sampled_from(["x", "_", "s", "2"]))] = data[sec].pop(key)
     elif kind == "drop":
@@ -125,46 +151,84 @@ def bad_files(draw) -> str:
     return _text(draw)
 
 
-def _still_valid(text: str) -> bool:
-    try:
-        loads_params(text)
-    except ParameterError:
-        return False
-    return True
+def _changes(text: str) -> list[tuple[str, str, object, object]]:
+    """(section, key, shipped value, value in ``text``) of every key that differs."""
+    data = tomllib.loads(text)
+    out = []
+    for sec in sorted(set(BASE) | set(data)):
+        a, b = BASE.get(sec), data.get(sec)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += [
+                (sec, k, a.get(k), b.get(k))
+                for k in sorted(set(a) | set(b))
+                if a.get(k) != b.get(k)
+            ]
+        elif a != b:
+            out.append((sec, "", a, b))
+    return out
 
 
-@settings(max_examples=N_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
-@given(bad_files())
-def test_loader_refuses_malformed_files(text):
-    if _still_valid(text):  # e.g. a value replaced by an equally valid one
-        return
-    COUNTS["loader"] += 1
-    try:
-        loads_params(text)
-    except ParameterError as exc:
-        msg = str(exc)
-        assert "\n" not in msg and msg
-        assert re.match(r"^[\w<>.\[\] ()0-9-]+:", msg), msg
+def test_loader_refuses_malformed_files():
+    tried, accepted = [], []
+
+    @FUZZ
+    @given(bad_files())
+    def check(text):
+        tried.append(text)
+        try:
+            loads_params(text)
+        except ParameterError as exc:
+            msg = str(exc)
+            assert "\n" not in msg and msg
+            assert re.match(r"^[\w<>.\[\] ()0-9-]+:", msg), msg
+        else:
+            accepted.append(_changes(text))
+
+    check()
+    print(f"params fuzz (loader): {len(tried)} invalid files tried")
+    assert not accepted, f"{len(accepted)} invalid files accepted by the loader: {accepted}"
+    assert len(tried) >= 0.9 * N_EXAMPLES, len(tried)
 
 
-@settings(max_examples=N_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
-@given(bad_files())
-def test_cli_check_refuses_malformed_files(tmp_path_factory, text):
-    if _still_valid(text):
-        return
-    COUNTS["cli"] += 1
-    path = tmp_path_factory.mktemp("p") / "bad.toml"
-    path.write_text(text)
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = cli_main(["params", "check", str(path)])
-    lines = err.getvalue().strip().splitlines()
-    assert code != 0
-    assert len(lines) == 1 and lines[0].startswith("error: "), err.getvalue()
-    assert "Traceback" not in err.getvalue()
+def test_cli_check_refuses_malformed_files(tmp_path_factory):
+    tried, accepted = [], []
+
+    @FUZZ
+    @given(bad_files())
+    def check(text):
+        tried.append(text)
+        path = tmp_path_factory.mktemp("p") / "bad.toml"
+        path.write_text(text)
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = cli_main(["params", "check", str(path)])
+        if code == 0:
+            accepted.append(_changes(text))
+            return
+        lines = err.getvalue().strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), err.getvalue()
+        assert "Traceback" not in err.getvalue()
+
+    check()
+    print(f"params fuzz (cli): {len(tried)} invalid files tried")
+    assert not accepted, f"{len(accepted)} invalid files passed `scsg params check`: {accepted}"
+    assert len(tried) >= 0.9 * N_EXAMPLES, len(tried)
 
 
-def test_fuzz_counts():
-    """Runs after the two fuzz tests in file order: each saw >= 900 invalid files."""
-    print("params fuzz: invalid files tried", COUNTS)
-    assert COUNTS["loader"] >= 900 and COUNTS["cli"] >= 900, COUNTS
+def test_single_replacements():
+    """Each BAD_VALUES entry put in place of each value: refused unless ACCEPTED says so."""
+    import copy
+
+    wrong = []
+    for sec, key in PATHS:
+        for v in BAD_VALUES:
+            data = copy.deepcopy(BASE)
+            data[sec][key] = "@raw:" + v
+            try:
+                loads_params(_render(data))
+                valid = True
+            except ParameterError:
+                valid = False
+            if valid != (v in ACCEPTED.get((sec, key), ())):
+                wrong.append((sec, key, v, "accepted" if valid else "refused"))
+    assert not wrong, wrong

@@ -17,7 +17,6 @@ import shutil
 import subprocess
 import tempfile
 import time
-from pathlib import Path
 
 import pytest
 from test_report_synthetic import (
@@ -270,4 +269,9 @@ def test_find_chromium_reports_where_it_looked(monkeypatch):
     binary, looked = find_chromium()
     assert binary is None
     assert any("CHROMIUM" in x for x in looked) and any("PATH:chromium" in x for x in looked)
-    assert isinstance(Path(looked[-1]), Path)
+    # Every place was tried, in order, ending with Playwright's browser cache.
+    assert looked == [
+        "$CHROMIUM=/nonexistent/chromium-xyz",
+        *(f"PATH:{name}" for name in _NAMES),
+        _PLAYWRIGHT,
+    ], looked

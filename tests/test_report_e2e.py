@@ -55,7 +55,7 @@ class _Keys(HTMLParser):
 
 @pytest.fixture(scope="module")
 def study_report(tmp_path_factory):
-    runner = pytest.importorskip("warp_scsg.montecarlo.runner")
+    from warp_scsg.montecarlo import runner
     from warp_scsg.montecarlo.cli import main as cli_main
     from warp_scsg.montecarlo.study import loads_study
 
@@ -132,7 +132,7 @@ def test_real_study_current_spectrum_has_the_supply_line(study_report):
 def test_report_of_a_scsg_simulate_store(tmp_path):
     # `scsg simulate --out X.zarr` (the model's one-operating-point CLI) writes a
     # plain Dataset with histories; the report draws its dynamic part from it.
-    cli = pytest.importorskip("warp_scsg.cli")
+    from warp_scsg import cli
     from warp_scsg.montecarlo.report import write_report
 
     store = tmp_path / "sim.zarr"

@@ -6,7 +6,6 @@ import base64
 import re
 import time
 from html.parser import HTMLParser
-from pathlib import Path
 
 import pytest
 from test_report_synthetic import (
@@ -171,13 +170,25 @@ def test_missing_store_is_refused(tmp_path):
 
 
 def test_figures_dir_is_refreshed(tmp_path):
-    store = make_store(tmp_path / "s.store", histories=False)
+    # A report replaces the figures of the report before it (those its manifest
+    # lists), including ones it does not draw again; a file scsg report did not
+    # write stays (commit 49e6aeb, tests/test_output_safety.py).
     out = tmp_path / "out"
     (out / "figures").mkdir(parents=True)
     (out / "figures" / "99_stale.png").write_bytes(b"old")
-    write_report(store, out)
-    assert not (out / "figures" / "99_stale.png").exists()
-    assert isinstance(Path(out / "report.html"), Path)
+    write_report(make_store(tmp_path / "h.store", histories=True), out)
+    before = {p.name for p in (out / "figures").glob("*.png")} - {"99_stale.png"}
+    page = write_report(make_store(tmp_path / "s.store", histories=False), out)
+    after = {p.name for p in (out / "figures").glob("*.png")} - {"99_stale.png"}
+    assert len(after) == 9 and len(before) > len(after), (before, after)
+    assert not (before - after) & {p.name for p in (out / "figures").iterdir()}
+    assert all((out / "figures" / n).read_bytes().startswith(b"\x89PNG") for n in after)
+    assert (out / "figures" / "99_stale.png").read_bytes() == b"old"
+    assert page == out / "report.html"
+    assert page.is_file() and page.stat().st_size > 0
+    text = page.read_text(encoding="utf-8")
+    assert "<html" in text.lower() and "keeps no time histories" in text
+    assert all(n in text for n in after)  # each figure's caption names its file
 
 
 def test_numbers_agree_with_the_study_summary(report):

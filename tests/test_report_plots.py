@@ -11,7 +11,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from matplotlib.colors import to_rgb  # noqa: E402
+from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
+from matplotlib.colors import to_rgb, to_rgba  # noqa: E402
+from matplotlib.container import BarContainer  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 
 from warp_scsg.montecarlo import plots, spectral  # noqa: E402
 
@@ -26,10 +30,6 @@ T = np.arange(6000) / 2000.0
 def _luminance(color) -> float:
     r, g, b = to_rgb(color)
     return 0.299 * r + 0.587 * g + 0.114 * b
-
-
-def _labelled_lines(ax):
-    return [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
 
 
 def _calls():
@@ -110,18 +110,106 @@ def test_axes_carry_quantity_and_unit(name):
     plt.close(fig)
 
 
+def _dashes(pattern) -> tuple | None:
+    """An unscaled dash pattern (offset, on-off sequence), hashable; None when solid."""
+    offset, seq = pattern
+    return None if not seq else (float(offset), tuple(float(x) for x in seq))
+
+
+def _is_grey(color) -> bool:
+    r, g, b = to_rgb(color)
+    return max(r, g, b) - min(r, g, b) < 0.02
+
+
+def _grey_look(handle):
+    """(shape, luminance, colour) of a legend entry: what is left of it in grey scale.
+
+    shape = (kind, dash pattern, marker, open/filled marker, hatch); luminance
+    and colour are those of what is drawn: the fill of a filled patch or area
+    (alpha composited on white), else the line.
+    """
+    if isinstance(handle, BarContainer):
+        handle = handle.patches[0]
+    if isinstance(handle, Line2D):
+        marker = handle.get_marker()
+        marker = None if marker in (None, "", " ", "None", "none") else marker
+        face = to_rgba(handle.get_markerfacecolor())
+        opened = None if marker is None else (face[3] == 0 or _luminance(face) > 0.95)
+        drawn = handle.get_linestyle() not in ("None", "none", "", " ")
+        # matplotlib's private unscaled pattern: get_linestyle() folds every dash tuple into '--'
+        dashes = _dashes(handle._unscaled_dash_pattern) if drawn else "no line"
+        shape = ("line", dashes, marker, opened, None)
+        color = handle.get_color() if drawn else handle.get_markeredgecolor()
+    elif isinstance(handle, Patch):
+        filled = handle.get_fill()
+        shape = (
+            "filled patch" if filled else "outline",
+            _dashes(handle._unscaled_dash_pattern),
+            None,
+            None,
+            handle.get_hatch() or None,
+        )
+        color = handle.get_facecolor() if filled else handle.get_edgecolor()
+    elif isinstance(handle, LineCollection):
+        shape = ("segments", _dashes(handle._us_linestyles[0]), None, None, None)
+        color = handle.get_colors()[0]
+    elif isinstance(handle, PolyCollection):
+        shape = ("area", None, None, None, handle.get_hatch() or None)
+        color = handle.get_facecolor()[0]
+    else:  # pragma: no cover - a new kind of legend entry: teach this test about it
+        raise AssertionError(f"unknown legend entry {handle!r}")
+    rgba = to_rgba(color)
+    lum = 1.0 - rgba[3] * (1.0 - _luminance(rgba))  # on white paper
+    return shape, lum, rgba
+
+
+# Labelled series (legend entries) of each plot as CALLS draws it.  spectrum and
+# orders draw one unlabelled curve (its predicted lines are told apart by their
+# text labels) and planet_lsc one box per planet named on the axis: no legend.
+N_SERIES = {
+    "central_members": 3,  # sun, ring, carrier
+    "current": 2,  # 5-95 % band, median
+    "dynamic_factor": 3,  # 5-95 % range, median, reference
+    "lsc_histograms": 5,  # 4 sweep points, limit
+    "lsc_vs_torque": 4,  # band, median, tolerance-free reference, limit
+    "orders": 0,
+    "planet_lsc": 0,
+    "ring_forces": 4,  # planets 1-4
+    "sensitivity": 3,  # noise level, positive, negative
+    "sobol": 2,  # total ST, first-order S1
+    "spectrum": 0,
+    "three_phase": 3,  # i_a, i_b, i_c
+}
+
+
+def test_every_plot_has_its_series_counted():
+    assert set(N_SERIES) == set(CALLS)
+
+
 @pytest.mark.parametrize("name", sorted(CALLS))
 def test_series_survive_grey_scale(name):
+    """Series differ in kind, line style, marker or hatch (the plots' design, see
+    montecarlo/plots.py); fills, and series coloured from the cividis ramp, differ in
+    lightness too."""
     fig, ax = plt.subplots()
     CALLS[name](ax)
-    lines = _labelled_lines(ax)
-    styles = [
-        (str(ln.get_linestyle()), str(ln.get_marker()), round(_luminance(ln.get_color()), 2))
-        for ln in lines
-    ]
-    # Every labelled series differs from every other in line style or marker.
-    shapes = [(s[0], s[1]) for s in styles]
-    assert len(set(shapes)) == len(shapes), (name, styles)
+    handles, labels = ax.get_legend_handles_labels()
+    assert len(handles) == N_SERIES[name], (name, labels)
+    looks = [_grey_look(h) for h in handles]
+    for i in range(len(looks)):
+        for j in range(i + 1, len(looks)):
+            (shape_i, lum_i, rgba_i), (shape_j, lum_j, rgba_j) = looks[i], looks[j]
+            pair = (name, labels[i], shape_i, labels[j], shape_j)
+            # in grey scale only the shape is sure to tell them apart
+            assert shape_i != shape_j, pair
+            kind = shape_i[0] if shape_i[0] == shape_j[0] else None
+            if kind in ("filled patch", "area") or (
+                kind and not (_is_grey(rgba_i) or _is_grey(rgba_j))
+            ):
+                # two fills of one kind (dark solid / light hatched bars), or two
+                # series of one kind coloured from cividis (series_style): their
+                # lightness differs as well
+                assert abs(lum_i - lum_j) > 0.05, (name, labels[i], lum_i, labels[j], lum_j)
     plt.close(fig)
 
 
