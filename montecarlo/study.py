@@ -887,7 +887,8 @@ def load_study(path: str | Path) -> Study:
     try:
         return loads_study(text, source_dir=p.resolve().parent)
     except StudyError as exc:
-        raise StudyError(one_line(f"{p}: {exc}")) from None
+        # the text parser names no file ("<file>: ..."); here the file has a name
+        raise StudyError(one_line(f"{p}: {str(exc).removeprefix('<file>: ')}")) from None
 
 
 def default_study_path() -> Path:

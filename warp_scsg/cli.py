@@ -178,12 +178,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--device", default="auto")
     v.set_defaults(func=cmd_validate, interrupted="the page was not rewritten")
 
-    try:
-        from .montecarlo import cli as mc_cli
-    except ImportError:  # pragma: no cover - montecarlo layer missing
-        mc_cli = None
-    if mc_cli is not None and hasattr(mc_cli, "register"):
-        mc_cli.register(sub)
+    # study and report (the Monte Carlo layer ships in the same distribution: an import
+    # error there is a bug to see, not a reason to drop the commands)
+    from .montecarlo import cli as mc_cli
+
+    mc_cli.register(sub)
     return ap
 
 

@@ -487,4 +487,5 @@ def load_params(path: str | Path | None = None) -> GearboxParams:
     try:
         return loads_params(text)
     except ParameterError as exc:
-        raise ParameterError(f"{p}: {exc}") from None
+        # the text parser names no file ("<file>: ..."); here the file has a name
+        raise ParameterError(f"{p}: {str(exc).removeprefix('<file>: ')}") from None
