@@ -30,6 +30,7 @@ __all__ = [
     "KernelLayout",
     "KernelRun",
     "resolve_device",
+    "DeviceUnavailableError",
     "kernel_source_dir",
     "DEFAULT_LANES",
     "LANE_DEFAULTS",
@@ -66,13 +67,19 @@ def _wp():
     return wp
 
 
+class DeviceUnavailableError(RuntimeError):
+    """A CUDA device was asked for where Warp sees none (or not that one)."""
+
+
 def resolve_device(device: str = "auto") -> str:
     """ "auto" -> the first CUDA device if there is one, else "cpu"."""
     wp = _wp()
     if device == "auto":
         return "cuda:0" if wp.get_cuda_device_count() > 0 else "cpu"
     if device.startswith("cuda") and wp.get_cuda_device_count() == 0:
-        raise RuntimeError(f"device {device!r} requested but no CUDA device is available")
+        raise DeviceUnavailableError(
+            f"device {device!r} requested but no CUDA device is available (use cpu or auto)"
+        )
     if device not in ("cpu",) and not device.startswith("cuda"):
         raise ValueError(f"unknown device {device!r} (use 'auto', 'cpu' or 'cuda:N')")
     return device

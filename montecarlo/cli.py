@@ -43,6 +43,8 @@ def _guard(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namesp
     """Turn every exception into a one-line message and an exit status."""
 
     def wrapped(args: argparse.Namespace) -> int:
+        from warp_scsg.kernels.rk4 import DeviceUnavailableError
+
         from .runner import StudyFailed
         from .store import StoreError, StoreLockedError
 
@@ -53,7 +55,7 @@ def _guard(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namesp
             hint = f"; finished batches are kept, resume with 'scsg study resume {store}'"
             _err("interrupted" + (hint if store else ""))
             return EXIT_INTERRUPTED
-        except (StudyError, FileExistsError) as exc:
+        except (StudyError, FileExistsError, DeviceUnavailableError) as exc:
             _err(str(exc))
             return EXIT_INPUT
         except StoreLockedError as exc:

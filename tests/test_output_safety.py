@@ -170,3 +170,15 @@ def test_a_bad_file_is_named_once(tmp_path):
         assert rc == 2, err
         assert err.startswith(f"{prefix}{bad}: not valid TOML"), err
         assert "<file>" not in err, err
+
+
+def test_a_missing_gpu_is_an_input_error(tmp_path, monkeypatch):
+    import warp as wp
+
+    monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 0)  # as in CI
+    out = tmp_path / "st"
+    rc, err = _main(["study", "run", "--instances", "1", "--out", str(out), "--device", "cuda:0"])
+    assert rc == 2 and "no CUDA device is available" in err, err
+    assert not out.exists()
+    rc, err = _main(["simulate", "--device", "cuda:0", "--out", str(tmp_path / "s.zarr")])
+    assert rc == 2 and "no CUDA device is available" in err, err

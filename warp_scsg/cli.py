@@ -188,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from .inputs import InputError
+    from .kernels.rk4 import DeviceUnavailableError
     from .modal import StepTooLargeError
     from .params import ParameterError
 
@@ -198,7 +199,15 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         return int(args.func(args) or 0)
-    except (CliError, ParameterError, InputError, StepTooLargeError, ValueError, OSError) as exc:
+    except (
+        CliError,
+        ParameterError,
+        InputError,
+        StepTooLargeError,
+        DeviceUnavailableError,
+        ValueError,
+        OSError,
+    ) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
