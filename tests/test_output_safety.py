@@ -165,10 +165,10 @@ def test_simulate_prints_no_load_sharing_without_a_whole_mesh_cycle(tmp_path):
 def test_a_bad_file_is_named_once(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("a = [\n")
-    for argv, prefix in ((["params", "check"], "error: "), (["study", "check"], "scsg: error: ")):
+    for argv in (["params", "check"], ["study", "check"]):
         rc, err = _main([*argv, str(bad)])
         assert rc == 2, err
-        assert err.startswith(f"{prefix}{bad}: not valid TOML"), err
+        assert err.startswith(f"scsg: error: {bad}: not valid TOML"), err
         assert "<file>" not in err, err
 
 

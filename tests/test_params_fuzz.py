@@ -206,7 +206,7 @@ def test_cli_check_refuses_malformed_files(tmp_path_factory):
             accepted.append(_changes(text))
             return
         lines = err.getvalue().strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("error: "), err.getvalue()
+        assert len(lines) == 1 and lines[0].startswith("scsg: error: "), err.getvalue()
         assert "Traceback" not in err.getvalue()
 
     check()

@@ -7,7 +7,7 @@
     scsg report STORE --out DIR               (warp_scsg.montecarlo)
     scsg validate --out docs/validation       (the paper comparison)
 
-Every failure of input ends in a one-line ``error: ...`` on stderr and a non-zero
+Every failure of input ends in a one-line ``scsg: error: ...`` on stderr and a non-zero
 exit status, never a traceback.
 """
 
@@ -208,11 +208,11 @@ def main(argv: list[str] | None = None) -> int:
         ValueError,
         OSError,
     ) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"scsg: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         note = getattr(args, "interrupted", None)
-        print(f"error: interrupted{'; ' + note if note else ''}", file=sys.stderr)
+        print(f"scsg: error: interrupted{'; ' + note if note else ''}", file=sys.stderr)
         return 130
 
 
