@@ -186,6 +186,9 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
         kp = g.get("kernel_properties") or {}
         if "layout" in kp:
             facts.append(f"kernel layout: {layout_label(kp['layout'])}")
+        if g.get("lane_defaults_override"):
+            # a candidate layout, not the package default of that commit
+            facts.append(f"lane defaults replaced for this run: {g['lane_defaults_override']}")
         if "register_count" in kp:
             occ = kp.get("occupancy_estimate") or {}
             facts.append(

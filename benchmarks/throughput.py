@@ -61,6 +61,7 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 import numpy as np  # noqa: E402
 
 from benchmarks.cpu_peers import cpu_info, dist_versions, slug  # noqa: E402
+from warp_scsg.kernels.rk4 import LANE_DEFAULTS, LANE_DEFAULTS_ENV  # noqa: E402
 
 DEFAULT_SIZES = (100, 300, 1000, 3000, 10_000, 30_000, 100_000, 300_000, 1_000_000)
 DEFAULT_JAX_SIZES = (100, 1000, 10_000, 100_000, 1_000_000)
@@ -1267,6 +1268,21 @@ def _sizes(text: str | None, default: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(int(float(x)) for x in text.replace(",", " ").split())
 
 
+def layout_flags(text: str) -> dict[str, Any]:
+    """Lane knobs from layout flags joined by '+' (``benchmarks.layouts._FLAGS``, e.g.
+    'ga+np'), for :data:`~warp_scsg.kernels.rk4.LANE_DEFAULTS_ENV`."""
+    from benchmarks.layouts import _FLAGS
+
+    out: dict[str, Any] = {}
+    for f in (x for x in text.split("+") if x):
+        if f not in _FLAGS or _FLAGS[f][0] not in LANE_DEFAULTS:
+            known = sorted(k for k, (knob, _) in _FLAGS.items() if knob in LANE_DEFAULTS)
+            raise SystemExit(f"--layout: unknown flag {f!r} (known: {known})")
+        knob, value = _FLAGS[f]
+        out[knob] = value
+    return out
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Every section in order; returns the results dict (also written to JSON)."""
     import warp_scsg as ws
@@ -1283,6 +1299,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     rec = Recorder(path, args.budget)
     rec.res["kind"] = "gpu" if gpu else "cpu"
     rec.res["issue"] = 7
+    if args.layout:
+        # a candidate lane layout through every section, children included
+        os.environ[LANE_DEFAULTS_ENV] = json.dumps(layout_flags(args.layout))
+    rec.res["lane_defaults_override"] = os.environ.get(LANE_DEFAULTS_ENV) or None
     rec.section("environment", environment, gpu, device)
     params = ws.load_params()
     model = get_model(params)
@@ -1430,6 +1450,12 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", default="benchmarks/results", help="folder of the JSON ('' none)")
     ap.add_argument("--budget", type=float, default=330.0, help="seconds for the whole run")
     ap.add_argument("--target-seconds", type=float, default=1.0, help="timed run length")
+    ap.add_argument(
+        "--layout",
+        default="",
+        help="lane-layout flags replacing the defaults everywhere in the run, e.g. 'ga+np' "
+        "(benchmarks.layouts flags; recorded as lane_defaults_override)",
+    )
     ap.add_argument("--agree-duration", type=float, default=0.1)
     ap.add_argument("--e2e-instances", type=int, default=10_000, help="5 sweep points")
     ap.add_argument("--e2e-duration", type=float, help="simulated s (default: the study's 3 s)")

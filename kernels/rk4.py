@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import json
 import os
 import sys
 import tempfile
@@ -34,6 +35,8 @@ __all__ = [
     "kernel_source_dir",
     "DEFAULT_LANES",
     "LANE_DEFAULTS",
+    "LANE_DEFAULTS_ENV",
+    "lane_defaults",
     "fit_shared_memory",
     "LAYOUT_KNOBS",
     "SharedMemoryError",
@@ -111,6 +114,36 @@ LANE_DEFAULTS = {
     "stats_gather": False,
     "native_publish": False,
 }
+#: environment variable: a JSON object of lane knobs that replace LANE_DEFAULTS for a
+#: process and its children, so that a benchmark can run a candidate layout through the
+#: whole stack (the study runner included) without a code change; for measuring, not
+#: for production settings (the layout that ran is in meta["layout"] either way)
+LANE_DEFAULTS_ENV = "WARP_SCSG_LANE_DEFAULTS"
+
+
+def lane_defaults() -> dict[str, object]:
+    """:data:`LANE_DEFAULTS` with the overrides of :data:`LANE_DEFAULTS_ENV`, checked."""
+    raw = os.environ.get(LANE_DEFAULTS_ENV, "").strip()
+    if not raw:
+        return dict(LANE_DEFAULTS)
+    try:
+        over = json.loads(raw)
+    except ValueError as exc:
+        raise ValueError(f"{LANE_DEFAULTS_ENV}: not a JSON object ({exc})") from None
+    if not isinstance(over, dict):
+        raise ValueError(f"{LANE_DEFAULTS_ENV}: not a JSON object: {raw!r}")
+    unknown = sorted(set(over) - set(LANE_DEFAULTS))
+    if unknown:
+        raise ValueError(
+            f"{LANE_DEFAULTS_ENV}: unknown knobs {unknown}; known: {list(LANE_DEFAULTS)}"
+        )
+    for k, v in over.items():
+        kind = str if k == "balance" else bool
+        if not isinstance(v, kind):
+            raise ValueError(f"{LANE_DEFAULTS_ENV}: {k} must be a {kind.__name__}, got {v!r}")
+    return {**LANE_DEFAULTS, **over}
+
+
 #: what the one-thread layout is (it has none of the lane knobs)
 _ONE_THREAD = {
     "balance": "contiguous",
@@ -135,7 +168,8 @@ class SharedMemoryError(ValueError):
 class KernelLayout:
     """How the kernel maps instances onto threads (see :class:`BatchedRK4`).
 
-    A knob left None takes :data:`LANE_DEFAULTS` for a lane layout; the one-thread
+    A knob left None takes :data:`LANE_DEFAULTS` for a lane layout (or what
+    :data:`LANE_DEFAULTS_ENV` puts in its place, :func:`lane_defaults`); the one-thread
     layout (``lanes == 1``) refuses any lane knob set to something it is not.
     """
 
@@ -152,7 +186,7 @@ class KernelLayout:
     native_publish: bool | None = None
 
     def __post_init__(self) -> None:
-        fixed = _ONE_THREAD if self.lanes == 1 else LANE_DEFAULTS
+        fixed = _ONE_THREAD if self.lanes == 1 else lane_defaults()
         if self.stats_shared and self.stats_gather is None:
             # the gather is of the global accumulators, which stats_shared replaces
             object.__setattr__(self, "stats_gather", False)

@@ -12,7 +12,7 @@ from benchmarks.jax_peer import varied_inputs
 from warp_scsg.kernels.codegen import sincos_turns_lines
 from warp_scsg.kernels.codegen_lanes import generate_lane_source, partition
 from warp_scsg.kernels.rk4 import LANE_DEFAULTS, KernelLayout, fit_shared_memory
-from warp_scsg.simulate import kernel_spec
+from warp_scsg.simulate import get_model, kernel_spec
 
 # 37 instances: one full block of 32 and a padded one
 N = 37
@@ -278,3 +278,40 @@ def test_bad_lane_count_is_refused(params):
     for bad in (0, 9, 2.5):
         with pytest.raises(ValueError, match="lanes must be an integer 1..8"):
             ws.simulate(params, inp, device="cpu", lanes=bad, duration=0.001, dt=1e-5)
+
+
+def test_lane_defaults_from_the_environment(monkeypatch):
+    """WARP_SCSG_LANE_DEFAULTS replaces LANE_DEFAULTS (a benchmark's candidate layout
+    through the whole stack); the one-thread layout and knobs set by the caller keep
+    theirs, and a bad value is refused naming the variable."""
+    from warp_scsg.kernels.rk4 import LANE_DEFAULTS_ENV, lane_defaults
+
+    monkeypatch.setenv(LANE_DEFAULTS_ENV, '{"native_publish": true, "stats_gather": true}')
+    lay = KernelLayout(4)
+    assert lay.native_publish and lay.stats_gather and lay.rotate == LANE_DEFAULTS["rotate"]
+    assert KernelLayout(4, native_publish=False).native_publish is False
+    assert KernelLayout(1).native_publish is False
+    # stats_shared asked for: the gather (of the global accumulators) is not applied
+    assert KernelLayout(4, stats_shared=True).stats_gather is False
+    assert "np" in lay.module_name(kernel_spec(get_model(ws.load_params())), "fp32")
+    for bad, msg in (
+        ("[1]", "not a JSON object"),
+        ("{", "not a JSON object"),
+        ('{"rotation": true}', r"unknown knobs \['rotation'\]"),
+        ('{"rotate": 1}', "rotate must be a bool"),
+        ('{"balance": true}', "balance must be a str"),
+    ):
+        monkeypatch.setenv(LANE_DEFAULTS_ENV, bad)
+        with pytest.raises(ValueError, match=msg):
+            lane_defaults()
+    monkeypatch.delenv(LANE_DEFAULTS_ENV)
+    assert lane_defaults() == LANE_DEFAULTS
+
+
+def test_throughput_layout_flags():
+    from benchmarks.throughput import layout_flags
+
+    assert layout_flags("ga+np") == {"stats_gather": True, "native_publish": True}
+    assert layout_flags("") == {}
+    with pytest.raises(SystemExit, match="unknown flag 'v'"):
+        layout_flags("v")  # shared_own is not a LANE_DEFAULTS knob
