@@ -89,6 +89,36 @@ def _resolved(v: dict[str, Any]) -> dict[str, Any]:
     return dataclasses.asdict(KernelLayout(**v))
 
 
+def flags_of(v: dict[str, Any]) -> str:
+    """The ``--layout`` flags of ``benchmarks.throughput`` that give layout ``v``: its
+    lane knobs that differ from LANE_DEFAULTS, as '+'-joined ``_FLAGS`` names."""
+    from warp_scsg.kernels.rk4 import LANE_DEFAULTS
+
+    out = []
+    for knob, default in LANE_DEFAULTS.items():
+        if knob in v and v[knob] != default:
+            out.append(next(f for f, kv in _FLAGS.items() if kv == (knob, v[knob])))
+    return "+".join(out)
+
+
+def best_flags(path: str | Path, n: int) -> str:
+    """Flags (:func:`flags_of`) of the fastest layout at ``n`` instances in a layouts
+    JSON, among the 4-lane layouts without a register cap and whose statistics agreed
+    with the first layout's (status and cycle counts equal)."""
+    res = json.loads(Path(path).read_text())
+    best, rate = None, -1.0
+    for v in res["variants"]:
+        agree = v.get("agreement_vs_first", {})
+        if v["lanes"] != 4 or v.get("max_registers") or not agree.get("status_equal"):
+            continue
+        for r in v["rates"]:
+            if r["n"] == n and r["instance_steps_per_s"] > rate:
+                best, rate = v, r["instance_steps_per_s"]
+    if best is None:
+        raise SystemExit(f"{path}: no 4-lane layout timed at N = {n}")
+    return flags_of(best)
+
+
 def agreement(base: Any, other: Any) -> dict[str, float]:
     """max |other - base| / max |base| per accumulator (finite entries)."""
     out = {}
@@ -131,7 +161,16 @@ def main() -> None:
         help="sizes also timed with the statistics off (what the statistics cost), e.g. 3e5",
     )
     ap.add_argument("--precompile", action="store_true", help="only build the sm_90 binaries")
+    ap.add_argument(
+        "--best-of",
+        metavar="JSON",
+        help="print the --layout flags of the fastest 4-lane layout in this result (at the "
+        "largest of --sizes) and exit",
+    )
     a = ap.parse_args()
+    if a.best_of:
+        print(best_flags(a.best_of, max(int(float(x)) for x in a.sizes.split(","))))
+        return
 
     import warp_scsg as ws
     from warp_scsg.kernels.rk4 import BatchedRK4, KernelLayout, _load_module

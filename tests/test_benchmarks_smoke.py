@@ -161,3 +161,15 @@ def test_layouts_on_cpu(tmp_path, monkeypatch):
     assert max(agree[k] for k in ("acc_mesh", "acc_scalar", "acc_lsc", "state")) < 1e-6
     off = gather["rates_stats_off"][0]
     assert off["stats"] is False and off["ok"] == 40
+    # the winner as --layout flags for benchmarks.throughput: one of the two timed
+    best = layouts.best_flags(next(tmp_path.glob("layouts_*.json")), 40)
+    faster = max(res["variants"], key=lambda v: v["rates"][0]["instance_steps_per_s"])
+    assert best == ("ga" if faster["stats_gather"] else "")
+    from warp_scsg.kernels.rk4 import LANE_DEFAULTS
+
+    both = {**LANE_DEFAULTS, "lanes": 4, "stats_gather": True, "native_publish": True}
+    assert layouts.flags_of(both) == "ga+np"
+    assert throughput.layout_flags(layouts.flags_of(both)) == {
+        "stats_gather": True,
+        "native_publish": True,
+    }
