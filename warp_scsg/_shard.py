@@ -7,6 +7,7 @@ import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +23,10 @@ def _worker(text: str, inputs: dict, kwargs: dict) -> dict:
     return {"stats": res.stats, "meta": res.meta, "final": res.final_state}
 
 
+if TYPE_CHECKING:
+    from .simulate import SimulationResult
+
+
 def run_sharded(
     params: GearboxParams,
     inputs: InstanceInputs,
@@ -29,8 +34,8 @@ def run_sharded(
     *,
     progress: Callable[[int, int], None] | None,
     meta: dict,
-    **kwargs,
-):
+    **kwargs: Any,
+) -> SimulationResult:
     """Split the instances into ``workers`` contiguous shards, one process each."""
     from .simulate import SimulationResult
 

@@ -6,12 +6,16 @@ import json
 import os
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .assembly import MEMBER_NAMES, MESH_NAMES
 from .inputs import InstanceInputs
 from .params import GearboxParams
+
+if TYPE_CHECKING:
+    from .simulate import SimulationResult
 
 __all__ = ["write_simulation", "check_simulation_target", "stats_dims", "SIMULATION_KIND"]
 
@@ -84,7 +88,11 @@ def check_simulation_target(path: str | Path, overwrite: bool = False) -> Path:
 
 
 def write_simulation(
-    res, params: GearboxParams, inputs: InstanceInputs, path: Path, overwrite: bool = False
+    res: SimulationResult,
+    params: GearboxParams,
+    inputs: InstanceInputs,
+    path: Path,
+    overwrite: bool = False,
 ) -> Path:
     """Write ``res`` (a SimulationResult) to ``path`` (a .zarr folder), atomically.
 

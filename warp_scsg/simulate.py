@@ -14,7 +14,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from .modal import StepTooLargeError, max_stable_dt
 from .motor import MotorModel
 from .params import GearboxParams
 from .reference import _histories_from_rows, final_statistics, run_reference
+
+if TYPE_CHECKING:
+    from .kernels.codegen import KernelSpec
 
 __all__ = [
     "resolve_device",
@@ -119,7 +122,7 @@ def stability_limit(params: GearboxParams, inputs: InstanceInputs | None = None)
     return max_stable_dt(model, scale)
 
 
-def kernel_spec(model: Model):
+def kernel_spec(model: Model) -> KernelSpec:
     """The :class:`warp_scsg.kernels.codegen.KernelSpec` of a model."""
     from .kernels.codegen import KernelSpec
     from .kinematics import kinematics
