@@ -37,6 +37,7 @@ _FLAGS = {
     "v": ("shared_own", False),
     "contig": ("balance", "contiguous"),
     "even": ("balance", "even"),
+    "evel": ("balance", "even_elements"),
     "lpt": ("balance", "lpt"),
     "rot": ("rotate", True),
     "norot": ("rotate", False),

@@ -40,14 +40,37 @@ _LABEL = re.compile(r"^(\.L_x_\d+):")
 _ADDR = re.compile(r"\[(R\d+)(?:\.64)?(?:\+0x[0-9a-f]+)?\]")
 
 
-def ptx_for(layout: Any, spec: Any, precision: str, workdir: Path) -> Path:
+def ptx_for(layout: Any, spec: Any, precision: str, workdir: Path, lane: int | None = None) -> Path:
     """The kernel module's PTX for sm_90, its ``.version`` set to 9.0 so that a
-    toolkit older than Warp's NVRTC assembles it (the instructions are sm_90's)."""
+    toolkit older than Warp's NVRTC assembles it (the instructions are sm_90's).
+
+    ``lane``: a copy of the kernel in which every thread takes lane ``lane``'s branches
+    (the lane index a constant), so that the compiler drops the other lanes' code and
+    the counts are that lane's path. Only for counting: the copy computes nothing
+    meaningful."""
+    import importlib.util
+    import sys
+
     import warp as wp
 
     from warp_scsg.kernels.rk4 import _load_module
 
-    mod = _load_module(spec, precision, layout)
+    if lane is None:
+        mod = _load_module(spec, precision, layout)
+    else:
+        src = layout.source(spec, precision)
+        line = "    lane = tid // 32\n"
+        if line not in src:
+            raise SystemExit("the kernel source has no lane line to fix")
+        src = src.replace(line, f"    lane = int({int(lane)})\n", 1)
+        name = f"{layout.module_name(spec, precision)}_lane{lane}"
+        path = workdir / f"{name}.py"
+        path.write_text(src)
+        mspec = importlib.util.spec_from_file_location(name, path)
+        assert mspec is not None and mspec.loader is not None
+        mod = importlib.util.module_from_spec(mspec)
+        sys.modules[name] = mod
+        mspec.loader.exec_module(mod)
     out = wp.compile_aot_module(mod, arch=90, use_ptx=True, module_dir=str(workdir))
     ptx = next((Path(p) for p in out if str(p).endswith(".ptx")), Path(out[0]))
     text = ptx.read_bytes().replace(b"\0", b"").decode()
@@ -184,6 +207,12 @@ def main() -> None:
     ap.add_argument("--caps", nargs="+", type=int, default=[0], help="register caps (0: none)")
     ap.add_argument("--precision", default="fp32")
     ap.add_argument("--out", default="", help="folder of the JSON ('' none)")
+    ap.add_argument(
+        "--lanes-apart",
+        action="store_true",
+        help="also count each lane's own path (a copy of the kernel per lane, the lane "
+        "index made a constant)",
+    )
     a = ap.parse_args()
     if not shutil.which("ptxas"):
         raise SystemExit("ptxas is not on the PATH (it comes with the CUDA toolkit)")
@@ -219,6 +248,23 @@ def main() -> None:
                 if have_nvdisasm:
                     b["sass"] = sass_counts(cubin)
                 row["builds"].append(b)
+                if a.lanes_apart and have_nvdisasm and layout.lanes > 1:
+                    b["lane_paths"] = []
+                    for ln in range(layout.lanes):
+                        lt = Path(tmp) / f"lane{ln}"
+                        lt.mkdir()
+                        lptx = ptx_for(layout, spec, a.precision, lt, lane=ln)
+                        lcub = lt / "k.cubin"
+                        lb = ptxas(lptx, lcub, cap)
+                        lb["lane"] = ln
+                        lb["sass"] = sass_counts(lcub)
+                        b["lane_paths"].append(lb)
+                        st = lb["sass"].get("stage_loop_to_last_barrier", {})
+                        print(
+                            f"   lane {ln}: every stage {st.get('instructions')} instructions, "
+                            f"LDL {st.get('LDL')} STL {st.get('STL')}",
+                            flush=True,
+                        )
                 sa = b.get("sass", {})
                 st = sa.get("stage_loop_to_last_barrier", {})
                 af = sa.get("stage_loop_after_last_barrier", {})

@@ -152,7 +152,7 @@ def partition(spec: KernelSpec, lanes: int, balance: str = "contiguous") -> Lane
             dof_lane[d] = ln
             load[ln] += cost[d]
             n_entries[ln] += entries[d]
-    elif balance == "even":
+    elif balance in ("even", "even_elements"):
         # contiguous groups with the state entries per lane capped near n_state / lanes
         # (the largest lane sizes every lane's vectors and tiles) and, within that cap,
         # the work as even as a contiguous split allows: the smallest work bound for
@@ -160,7 +160,9 @@ def partition(spec: KernelSpec, lanes: int, balance: str = "contiguous") -> Lane
         cap = -(-spec.n_state // lanes) + 1
         dof_lane = _even_split(cost, entries, lanes, cap)
     else:
-        raise ValueError(f"balance must be 'contiguous', 'even' or 'lpt', got {balance!r}")
+        raise ValueError(
+            f"balance must be 'contiguous', 'even', 'even_elements' or 'lpt', got {balance!r}"
+        )
     # every lane must own something
     for ln in range(lanes):
         if ln not in dof_lane:
@@ -177,6 +179,8 @@ def partition(spec: KernelSpec, lanes: int, balance: str = "contiguous") -> Lane
     elements: list[list[int]] = [[] for _ in range(lanes)]
     for e, d in enumerate(first):
         elements[dof_lane[d]].append(e)
+    if balance == "even_elements":
+        elements = _spread_meshes(spec, rows, elements, dof_lane[spec.ro_u])
     return LanePartition(
         lanes=lanes,
         dof_lane=tuple(dof_lane),
@@ -185,6 +189,40 @@ def partition(spec: KernelSpec, lanes: int, balance: str = "contiguous") -> Lane
         lane_e=lane_e,
         lane_c4=dof_lane[spec.c4_u],
     )
+
+
+def _spread_meshes(
+    spec: KernelSpec, rows: list[list[int]], elements: list[list[int]], lane_e: int
+) -> list[list[int]]:
+    """Elements per lane with meshes moved from the busiest lane to the idlest while that
+    lowers the busiest lane's work (``balance="even_elements"``).
+
+    The lanes meet at a barrier twice a stage, so a stage lasts as long as its busiest
+    lane. A mesh need not be computed by its planet's lane: every lane reads the
+    coordinates of an element from the exchange tile, and the accelerations read its
+    force from the force tile, wherever it was computed. (The default layout's lane
+    with the 8 stage-3 meshes runs 1547 instructions a stage against 792 for the
+    motor's lane: benchmarks/sass_static.py --lanes-apart.)"""
+    lanes = len(rows)
+    els = [list(x) for x in elements]
+
+    def cost(e: int) -> float:
+        return _COST_MESH if spec.el_mesh[e] >= 0 else _COST_ELEMENT
+
+    work = [len(rows[ln]) * _COST_ENTRY + sum(cost(e) for e in els[ln]) for ln in range(lanes)]
+    work[lane_e] += _COST_ELECTRICAL
+    while True:
+        hi = max(range(lanes), key=lambda x: (work[x], -x))
+        lo = min(range(lanes), key=lambda x: (work[x], x))
+        meshes = [e for e in els[hi] if spec.el_mesh[e] >= 0]
+        if not meshes or work[lo] + _COST_MESH >= work[hi]:
+            break
+        e = meshes[-1]
+        els[hi].remove(e)
+        els[lo].append(e)
+        work[hi] -= _COST_MESH
+        work[lo] += _COST_MESH
+    return [sorted(x) for x in els]
 
 
 def _even_split(cost: list[float], entries: list[int], lanes: int, cap: int) -> list[int]:

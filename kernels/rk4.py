@@ -157,7 +157,7 @@ _ONE_THREAD = {
 }
 
 
-_BALANCES = ("contiguous", "even", "lpt")
+_BALANCES = ("contiguous", "even", "even_elements", "lpt")
 
 
 class SharedMemoryError(ValueError):

@@ -59,13 +59,14 @@ def fp64_one(params, inputs):
 
 
 #: the layouts the tests run: the default, the plain one, the default with the
-#: statistics gathered into locals and the exchange tiles written natively, with the
+#: statistics gathered into locals, the exchange tiles written natively and the meshes
+#: spread over the lanes (even_elements), with the
 #: statistics in shared memory, and with the step-start state and the statistics in
 #: shared memory written natively (every tile a native publish writes)
 LAYOUTS = {
     "default": None,
     "plain": PLAIN,
-    "gather": {"stats_gather": True, "native_publish": True},
+    "gather": {"stats_gather": True, "native_publish": True, "balance": "even_elements"},
     "stats": {"stats_shared": True},
     "yshared": {"y_shared": True, "stats_shared": True, "native_publish": True},
 }
@@ -80,7 +81,7 @@ def fp64_pair(request, params, inputs, fp64_one):
     return fp64_one, _run(params, inputs, "fp64", 4, opts), opts
 
 
-@pytest.mark.parametrize("balance", ["contiguous", "even", "lpt"])
+@pytest.mark.parametrize("balance", ["contiguous", "even", "even_elements", "lpt"])
 def test_partition_covers_everything_once(model, balance):
     spec = kernel_spec(model)
     for lanes in (2, 4, 8):
@@ -92,10 +93,23 @@ def test_partition_covers_everything_once(model, balance):
         # the motor (speed deviation, 4 currents) lives with the rotor
         assert set(range(spec.n_state - 5, spec.n_state)) <= set(p.rows[p.lane_e])
         assert p.dof_lane[spec.ro_u] == p.lane_e
-        # every planetary mesh goes with its planet
-        for e, dofs in enumerate(spec.el_dofs):
-            assert p.local_element(e)[0] == p.dof_lane[max(dofs)]
-        if balance == "even":
+        if balance != "even_elements":
+            # every element goes with the lane of its highest DOF (a mesh: its planet)
+            for e, dofs in enumerate(spec.el_dofs):
+                assert p.local_element(e)[0] == p.dof_lane[max(dofs)]
+        else:
+            # the DOFs split as "even"; only meshes move, from the busiest lanes
+            even = partition(spec, lanes, "even")
+            assert p.dof_lane == even.dof_lane and p.rows == even.rows
+            for e, dofs in enumerate(spec.el_dofs):
+                if spec.el_mesh[e] < 0:
+                    assert p.local_element(e)[0] == p.dof_lane[max(dofs)]
+            meshes = [sum(spec.el_mesh[e] >= 0 for e in els) for els in p.elements]
+            before = [sum(spec.el_mesh[e] >= 0 for e in els) for els in even.elements]
+            assert sum(meshes) == sum(before) and max(meshes) <= max(before)
+            if lanes == 4:
+                assert max(meshes) < max(before), (meshes, before)
+        if balance in ("even", "even_elements"):
             # contiguous, and no lane over ceil(n_state / lanes) + 1 entries
             assert list(p.dof_lane) == sorted(p.dof_lane)
             assert p.n_entries <= -(-spec.n_state // lanes) + 1, (lanes, p.n_entries)
