@@ -104,19 +104,25 @@ def flags_of(v: dict[str, Any]) -> str:
 
 def best_flags(path: str | Path, n: int) -> str:
     """Flags (:func:`flags_of`) of the fastest layout at ``n`` instances in a layouts
-    JSON, among the 4-lane layouts without a register cap and whose statistics agreed
-    with the first layout's (status and cycle counts equal)."""
+    JSON, among the 4-lane layouts without a register cap, with ``shared_own`` (what
+    ``--layout`` can express) and whose statistics agreed with the first layout's
+    (status and cycle counts equal)."""
     res = json.loads(Path(path).read_text())
     best, rate = None, -1.0
     for v in res["variants"]:
         agree = v.get("agreement_vs_first", {})
         if v["lanes"] != 4 or v.get("max_registers") or not agree.get("status_equal"):
             continue
+        if not v.get("shared_own", True):
+            continue  # not a LANE_DEFAULTS knob: --layout cannot give it
         for r in v["rates"]:
             if r["n"] == n and r["instance_steps_per_s"] > rate:
                 best, rate = v, r["instance_steps_per_s"]
     if best is None:
-        raise SystemExit(f"{path}: no 4-lane layout timed at N = {n}")
+        raise SystemExit(
+            f"{path}: no 4-lane layout timed at N = {n} that agreed with the first and "
+            "that --layout can express"
+        )
     return flags_of(best)
 
 

@@ -1000,7 +1000,7 @@ def generate_lane_source(
         if stats_gather:
             B = _gather_lines(B)
         if not B:
-            b("pass")
+            B.append("pass")
         L.extend(ind2 + "    " + x for x in B)
     if stats_shared:
         a("            if rk == 0:")

@@ -141,7 +141,14 @@ def lane_defaults() -> dict[str, object]:
         kind = str if k == "balance" else bool
         if not isinstance(v, kind):
             raise ValueError(f"{LANE_DEFAULTS_ENV}: {k} must be a {kind.__name__}, got {v!r}")
-    return {**LANE_DEFAULTS, **over}
+    if over.get("balance", "even") not in _BALANCES:
+        raise ValueError(
+            f"{LANE_DEFAULTS_ENV}: balance must be one of {_BALANCES}, got {over['balance']!r}"
+        )
+    merged = {**LANE_DEFAULTS, **over}
+    if merged["stats_shared"] and merged["stats_gather"]:
+        raise ValueError(f"{LANE_DEFAULTS_ENV}: stats_gather and stats_shared exclude each other")
+    return merged
 
 
 #: what the one-thread layout is (it has none of the lane knobs)

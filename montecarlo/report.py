@@ -561,6 +561,11 @@ def _fig(nrows: int, ncols: int, figsize: tuple[float, float]):
 GENERATOR = "warp-scsg report"
 #: in ``figures/``: the names of the figures the last report wrote there
 _MANIFEST = ".scsg-report-figures.json"
+#: how every page write_report writes begins (what marks a page as its own)
+_PAGE_HEAD = (
+    "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+    f"<meta name='generator' content='{GENERATOR}'>"
+)
 
 
 def check_report_dir(out_dir: str | Path) -> Path:
@@ -571,17 +576,21 @@ def check_report_dir(out_dir: str | Path) -> Path:
     if out.exists() and not out.is_dir():
         raise FileExistsError(f"{out} exists and is a file; the report needs a folder")
     page = out / "report.html"
-    if page.exists():
+    if page.exists() or page.is_symlink():
+        if page.is_symlink() or not page.is_file():
+            raise FileExistsError(f"{page} is not a plain file; refusing to replace it")
         try:
-            head = page.read_text(encoding="utf-8", errors="replace")[:2000]
+            with page.open("rb") as f:
+                head = f.read(400).decode("utf-8", errors="replace")
         except OSError as exc:
             raise FileExistsError(
                 f"{page}: cannot read it ({exc}); refusing to replace it"
             ) from None
-        if f"name='generator' content='{GENERATOR}'" not in head:
+        if not head.startswith(_PAGE_HEAD):
             raise FileExistsError(
                 f"{page} exists and was not written by scsg report; refusing to replace it "
-                "(choose another --out)"
+                "(choose another --out; a page of a warp-scsg before 2026-12-16 has no "
+                "generator mark: remove it by hand)"
             )
     figs = out / "figures"
     if figs.exists() and not figs.is_dir():
@@ -613,6 +622,7 @@ class _Figures:
     def write_manifest(self) -> None:
         names = [f.name for f in self.items]
         tmp = self.dir / (_MANIFEST + ".tmp")
+        tmp.unlink(missing_ok=True)  # a leftover of ours, or a link: never written through
         tmp.write_text(json.dumps(names), encoding="utf-8")
         os.replace(tmp, self.dir / _MANIFEST)
 
@@ -621,7 +631,14 @@ class _Figures:
         fig.savefig(buf, format="png", dpi=self.dpi)
         png = buf.getvalue()
         fname = f"{len(self.items) + 1:02d}_{name}.png"
-        (self.dir / fname).write_bytes(png)
+        target = self.dir / fname
+        if target.exists() or target.is_symlink():
+            # not the last report's (those are gone): someone else's file, or a link
+            raise FileExistsError(
+                f"{target} exists and was not written by the last scsg report; refusing to "
+                "replace it (choose another --out)"
+            )
+        target.write_bytes(png)
         item = _Figure(fname, caption, png)
         self.items.append(item)
         self.write_manifest()  # so that an interrupted report's figures are known too
@@ -1528,15 +1545,15 @@ def write_report(store_path: str | Path, out_dir: str | Path) -> Path:
         )
     )
     page = (
-        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
-        f"<meta name='generator' content='{GENERATOR}'>"
-        f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>"
+        _PAGE_HEAD
+        + f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>"
         + "\n".join(body)
         + "</body></html>"
     )
     path = out / "report.html"
     check_report_dir(out)  # again: something may have appeared there during the report
     tmp = out / "report.html.tmp"
+    tmp.unlink(missing_ok=True)  # a leftover of ours, or a link: never written through
     tmp.write_text(page, encoding="utf-8")
     os.replace(tmp, path)
     return path

@@ -173,3 +173,26 @@ def test_layouts_on_cpu(tmp_path, monkeypatch):
         "stats_gather": True,
         "native_publish": True,
     }
+
+
+def test_best_flags_skips_what_layout_flags_cannot_express(tmp_path):
+    from benchmarks import layouts
+    from warp_scsg.kernels.rk4 import LANE_DEFAULTS
+
+    def row(rate, **knobs):
+        v = {**LANE_DEFAULTS, "lanes": 4, "max_registers": None, "shared_own": True, **knobs}
+        v["agreement_vs_first"] = {"status_equal": True}
+        v["rates"] = [{"n": 10, "instance_steps_per_s": rate}]
+        return v
+
+    res = {
+        "variants": [
+            row(1.0),
+            row(3.0, shared_own=False, native_publish=True),  # fastest, not expressible
+            row(2.0, stats_gather=True),
+            row(9.0, max_registers=168),  # capped: left out
+        ]
+    }
+    path = tmp_path / "layouts_x.json"
+    path.write_text(json.dumps(res))
+    assert layouts.best_flags(path, 10) == "ga"

@@ -329,3 +329,15 @@ def test_throughput_layout_flags():
     assert layout_flags("") == {}
     with pytest.raises(SystemExit, match="unknown flag 'v'"):
         layout_flags("v")  # shared_own is not a LANE_DEFAULTS knob
+
+
+def test_lane_defaults_refuse_what_no_layout_can_be(monkeypatch):
+    from warp_scsg.kernels.rk4 import LANE_DEFAULTS_ENV, lane_defaults
+
+    for bad, msg in (
+        ('{"balance": "evel"}', "WARP_SCSG_LANE_DEFAULTS: balance must be one of"),
+        ('{"stats_shared": true, "stats_gather": true}', "exclude each other"),
+    ):
+        monkeypatch.setenv(LANE_DEFAULTS_ENV, bad)
+        with pytest.raises(ValueError, match=msg):
+            lane_defaults()

@@ -182,3 +182,43 @@ def test_a_missing_gpu_is_an_input_error(tmp_path, monkeypatch):
     assert not out.exists()
     rc, err = _main(["simulate", "--device", "cuda:0", "--out", str(tmp_path / "s.zarr")])
     assert rc == 2 and "no CUDA device is available" in err, err
+
+
+def test_report_never_writes_over_a_file_or_through_a_link(tmp_path):
+    store = make_store(tmp_path / "s.store", histories=False)
+    figures = write_report(store, tmp_path / "a").parent / "figures"
+    first = sorted(p.name for p in figures.glob("*.png"))[0]
+    # a file of the user's at the name of a figure, in a folder no report wrote
+    out = tmp_path / "b"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / first).write_bytes(b"photo")
+    with pytest.raises(FileExistsError, match="not written by the last scsg report"):
+        write_report(store, out)
+    assert (out / "figures" / first).read_bytes() == b"photo"
+    assert not (out / "report.html").exists()
+    # a link at that name: refused, its target untouched
+    target = tmp_path / "precious.png"
+    target.write_bytes(b"precious")
+    out = tmp_path / "c"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / first).symlink_to(target)
+    with pytest.raises(FileExistsError):
+        write_report(store, out)
+    assert target.read_bytes() == b"precious"
+    # a page that only quotes the mark is not the report's own
+    out = tmp_path / "d"
+    out.mkdir()
+    (out / "report.html").write_text(f"<html><!-- name='generator' content='{GENERATOR}' -->")
+    with pytest.raises(FileExistsError, match="remove it by hand"):
+        write_report(store, out)
+
+
+def test_simulate_refuses_a_symbolic_link(tmp_path):
+    real = tmp_path / "real.zarr"
+    rc, err = _simulate(real)
+    assert rc == 0, err
+    link = tmp_path / "link.zarr"
+    link.symlink_to(real)
+    rc, err = _simulate(link, "--overwrite")
+    assert rc == 2 and "symbolic link" in err, err
+    assert json.loads((real / ".zattrs").read_text())["kind"] == SIMULATION_KIND

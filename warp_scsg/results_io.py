@@ -67,6 +67,10 @@ def check_simulation_target(path: str | Path, overwrite: bool = False) -> Path:
     something else or another program's Zarr store is never replaced.
     """
     path = Path(path)
+    if path.is_symlink():
+        raise FileExistsError(
+            f"{path} is a symbolic link; refusing to replace it (name its target)"
+        )
     if not path.exists():
         return path
     if not path.is_dir():
