@@ -367,10 +367,6 @@ def _gather_lines(lines: list[str]) -> list[str]:
     return loads + out + stores
 
 
-#: a thread's column published to an exchange tile (what ``native_publish`` replaces)
-_TILE_ASSIGN = re.compile(r"wp\.tile_assign\((T\w*), wp\.tile\((.*)\), offset=\(0, 0\)\)$")
-
-
 def _publish_lines(kind: str, rows: int) -> list[str]:
     """A native function ``publish_<kind>(T, v, col)``: ``T[r, col] = v[r]`` for the
     ``rows`` rows, then the block barrier, as ``wp.tile_assign(T, wp.tile(v))`` does
@@ -601,6 +597,16 @@ def generate_lane_source(
 
     def te_expr(me: int) -> str:
         return own_row(R_TE, me) if me == part.lane_e else f"T2[{R_TE}, {col(part.lane_e)}]"
+
+    #: the vector type (publish function) of each exchange tile's column
+    tile_kind = {"T1": "P", "TA": "P", "TY": "P", "T2": "F", "TB": "B", "TR": "B", "TS": "S"}
+
+    def publish(tile: str, expr: str) -> str:
+        """The statement that makes ``expr`` (a vector) this thread's column of
+        ``tile`` and then waits at the block barrier."""
+        if native_publish:
+            return f"publish_{tile_kind[tile]}({tile}, {expr}, tid)"
+        return f"wp.tile_assign({tile}, wp.tile({expr}), offset=(0, 0))"
 
     opts = f', "block_dim": {block}'
     if max_registers:
@@ -919,14 +925,14 @@ def generate_lane_source(
     a(f"    T2 = wp.tile_zeros(shape=({P2}, BLOCK), dtype=REAL, storage='shared')")
     if y_shared:
         a(f"    TY = wp.tile_zeros(shape=({P1}, BLOCK), dtype=REAL, storage='shared')")
-        a("    wp.tile_assign(TY, wp.tile(load_state(lane, state, i)), offset=(0, 0))")
+        a("    " + publish("TY", "load_state(lane, state, i)"))
     else:
         a("    y = load_state(lane, state, i)")
     if acc_shared:
         a(f"    TA = wp.tile_zeros(shape=({P1}, BLOCK), dtype=REAL, storage='shared')")
     if stats_shared:
         a(f"    TS = wp.tile_zeros(shape=({n_stat}, BLOCK), dtype=REAL, storage='shared')")
-        a("    wp.tile_assign(TS, wp.tile(load_stats(lane, acc_mesh, acc_lsc, i)), offset=(0, 0))")
+        a("    " + publish("TS", "load_stats(lane, acc_mesh, acc_lsc, i)"))
     if rotate:
         a(f"    TB = wp.tile_zeros(shape=({n_base}, BLOCK), dtype=REAL, storage='shared')")
         a(f"    TR = wp.tile_zeros(shape=({n_base}, BLOCK), dtype=REAL, storage='shared')")
@@ -941,14 +947,14 @@ def generate_lane_source(
     a("    fstep = wp.int64(-1)")
     if rotate:
         a("    # per-instance rotation by half a step of every excitation angle, once")
-        a("    wp.tile_assign(TR, wp.tile(rotation(lane, rpm0, dt)), offset=(0, 0))")
+        a("    " + publish("TR", "rotation(lane, rpm0, dt)"))
     a("    k = VecP()")
     if not acc_shared:
         a("    acc = VecP()")
     a("    for step in range(step_begin, step_end):")
     a("        t = wp.float64(step) * dt")
     if rotate:
-        a("        wp.tile_assign(TB, wp.tile(excitation_base(lane, t, rpm0)), offset=(0, 0))")
+        a("        " + publish("TB", "excitation_base(lane, t, rpm0)"))
     a("        # classical RK4 in its low-storage form, as in the one-thread kernel; no vector")
     a("        # is assigned inside a branch (see _lane_dispatch)")
     a("        for rk in range(n_stages):")
@@ -956,17 +962,17 @@ def generate_lane_source(
     y_now = "own_column(TY, tid)" if y_shared else "y"
     a(f"            ys = {y_now} + (cs * rdt) * k")
     a("            # exchange 1: stage coordinates")
-    a("            wp.tile_assign(T1, wp.tile(ys), offset=(0, 0))")
+    a("            " + publish("T1", "ys"))
     if not rotate:
         a("            tr = excitation(lane, t + wp.float64(cs) * dt, rpm0)")
     a(f"            fvec = forces(lane, ys, T1, slot, {ex_call}, om0, i, {args})")
     a("            # exchange 2: element forces and each lane's divergence measures")
-    a("            wp.tile_assign(T2, wp.tile(fvec), offset=(0, 0))")
+    a("            " + publish("T2", "fvec"))
     a("            k = accelerations(lane, ys, fvec, T1, T2, slot)")
     if acc_shared:
         a("            av = own_column(TA, tid)")
         a("            av = wp.where(rk == 0, rk_b[0] * k, av + rk_b[rk] * k)")
-        a("            wp.tile_assign(TA, wp.tile(av), offset=(0, 0))")
+        a("            " + publish("TA", "av"))
     else:
         a("            acc = wp.where(rk == 0, rk_b[0] * k, acc + rk_b[rk] * k)")
     a("            if rk == 0 and st == 0:")
@@ -1006,10 +1012,8 @@ def generate_lane_source(
         a("            if rk == 0:")
         a("                # every thread takes part: a tile exchange is a block barrier")
         a("                active = st == 0 and step >= window_step")
-        a(
-            "                wp.tile_assign(TS, wp.tile(stats(lane, TS, T2, slot, tid, active, "
-            "rpm0, t, inst, acc_cycle)), offset=(0, 0))"
-        )
+        stats_call = "stats(lane, TS, T2, slot, tid, active, rpm0, t, inst, acc_cycle)"
+        a("                " + publish("TS", stats_call))
     a("                if st == 0 and hslot >= 0 and hist_every > 0:")
     a("                    if step % hist_every == 0:")
     a("                        r = step // hist_every")
@@ -1035,7 +1039,7 @@ def generate_lane_source(
     if y_shared:
         a("        yv = own_column(TY, tid)")
         a(f"        yv = wp.where(st == 0, yv + rdt * {acc_now}, yv)")
-        a("        wp.tile_assign(TY, wp.tile(yv), offset=(0, 0))")
+        a("        " + publish("TY", "yv"))
     else:
         a(f"        y = wp.where(st == 0, y + rdt * {acc_now}, y)")
     a("        if st > 0 and st0 == 0 and fstep < wp.int64(0):")
@@ -1052,9 +1056,4 @@ def generate_lane_source(
             for q, key in enumerate(stat_rows[ln]):
                 a(f"            {stat_global(key, 'inst')} = TS[{q}, {col(ln)}]")
     a("")
-    if native_publish:
-        kind = {"T1": "P", "TA": "P", "TY": "P", "T2": "F", "TB": "B", "TR": "B", "TS": "S"}
-        L = [_TILE_ASSIGN.sub(lambda m: f"publish_{kind[m[1]]}({m[1]}, {m[2]}, tid)", x) for x in L]
-        if any("wp.tile_assign(" in x for x in L):
-            raise AssertionError("native_publish left a tile_assign in the kernel")
     return "\n".join(L) + "\n"
