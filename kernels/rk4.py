@@ -141,14 +141,18 @@ def lane_defaults() -> dict[str, object]:
         kind = str if k == "balance" else bool
         if not isinstance(v, kind):
             raise ValueError(f"{LANE_DEFAULTS_ENV}: {k} must be a {kind.__name__}, got {v!r}")
-    if over.get("balance", "even") not in _BALANCES:
-        raise ValueError(
-            f"{LANE_DEFAULTS_ENV}: balance must be one of {_BALANCES}, got {over['balance']!r}"
-        )
     merged = {**LANE_DEFAULTS, **over}
-    if merged["stats_shared"] and merged["stats_gather"]:
-        raise ValueError(f"{LANE_DEFAULTS_ENV}: stats_gather and stats_shared exclude each other")
+    _check_knobs(merged, f"{LANE_DEFAULTS_ENV}: ")
     return merged
+
+
+def _check_knobs(knobs: dict[str, object], where: str = "") -> None:
+    """The combinations no lane layout can be, for a layout's knobs and for the
+    defaults of LANE_DEFAULTS_ENV alike (``where`` begins the message)."""
+    if knobs["balance"] not in _BALANCES:
+        raise ValueError(f"{where}balance must be one of {_BALANCES}, got {knobs['balance']!r}")
+    if knobs["stats_shared"] and knobs["stats_gather"]:
+        raise ValueError(f"{where}stats_gather and stats_shared exclude each other: choose one")
 
 
 #: what the one-thread layout is (it has none of the lane knobs)
@@ -203,10 +207,7 @@ class KernelLayout:
                 object.__setattr__(self, name, value)
             elif self.lanes == 1 and given != value:
                 raise ValueError(f"{name}={given!r} is an option of the lane layout (lanes > 1)")
-        if self.balance not in _BALANCES:
-            raise ValueError(f"balance must be one of {_BALANCES}, got {self.balance!r}")
-        if self.stats_shared and self.stats_gather:
-            raise ValueError("stats_gather and stats_shared exclude each other: choose one")
+        _check_knobs(dataclasses.asdict(self))
         # a guard on the tableau the launcher passes (RK4_C): the rotation form knows
         # only the stage times 0, 1/2 and 1
         if self.rotate and not set(RK4_C) <= {0.0, 0.5, 1.0}:
