@@ -76,6 +76,11 @@ _COST_ENTRY = 10.0
 _COST_ELECTRICAL = 60.0
 
 
+def _element_cost(spec: KernelSpec, e: int) -> float:
+    """Rough work of element ``e`` [FLOP]: a mesh or another element."""
+    return _COST_MESH if spec.el_mesh[e] >= 0 else _COST_ELEMENT
+
+
 @dataclass(frozen=True)
 class LanePartition:
     """Which lane owns which DOF, state entry and element."""
@@ -128,7 +133,7 @@ def partition(spec: KernelSpec, lanes: int, balance: str = "contiguous") -> Lane
     cost[spec.ro_u] = 5 * _COST_ENTRY + _COST_ELECTRICAL
     entries[spec.ro_u] = 5
     for e, d in enumerate(first):
-        cost[d] += _COST_MESH if spec.el_mesh[e] >= 0 else _COST_ELEMENT
+        cost[d] += _element_cost(spec, e)
     dof_lane = [0] * n_dof
     if balance == "contiguous":
         # contiguous groups: a DOF goes to the lane whose share of the total work its
@@ -205,11 +210,10 @@ def _spread_meshes(
     motor's lane: benchmarks/sass_static.py --lanes-apart.)"""
     lanes = len(rows)
     els = [list(x) for x in elements]
-
-    def cost(e: int) -> float:
-        return _COST_MESH if spec.el_mesh[e] >= 0 else _COST_ELEMENT
-
-    work = [len(rows[ln]) * _COST_ENTRY + sum(cost(e) for e in els[ln]) for ln in range(lanes)]
+    work = [
+        len(rows[ln]) * _COST_ENTRY + sum(_element_cost(spec, e) for e in els[ln])
+        for ln in range(lanes)
+    ]
     work[lane_e] += _COST_ELECTRICAL
     while True:
         hi = max(range(lanes), key=lambda x: (work[x], -x))
