@@ -48,12 +48,9 @@ def ptx_for(layout: Any, spec: Any, precision: str, workdir: Path, lane: int | N
     (the lane index a constant), so that the compiler drops the other lanes' code and
     the counts are that lane's path. Only for counting: the copy computes nothing
     meaningful."""
-    import importlib.util
-    import sys
-
     import warp as wp
 
-    from warp_scsg.kernels.rk4 import _load_module
+    from warp_scsg.kernels.rk4 import _load_module, import_kernel_source
 
     if lane is None:
         mod = _load_module(spec, precision, layout)
@@ -64,13 +61,7 @@ def ptx_for(layout: Any, spec: Any, precision: str, workdir: Path, lane: int | N
             raise SystemExit("the kernel source has no lane line to fix")
         src = src.replace(line, f"    lane = int({int(lane)})\n", 1)
         name = f"{layout.module_name(spec, precision)}_lane{lane}"
-        path = workdir / f"{name}.py"
-        path.write_text(src)
-        mspec = importlib.util.spec_from_file_location(name, path)
-        assert mspec is not None and mspec.loader is not None
-        mod = importlib.util.module_from_spec(mspec)
-        sys.modules[name] = mod
-        mspec.loader.exec_module(mod)
+        mod = import_kernel_source(name, src, workdir)
     out = wp.compile_aot_module(mod, arch=90, use_ptx=True, module_dir=str(workdir))
     ptx = next((Path(p) for p in out if str(p).endswith(".ptx")), Path(out[0]))
     text = ptx.read_bytes().replace(b"\0", b"").decode()

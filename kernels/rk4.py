@@ -16,6 +16,7 @@ import os
 import sys
 import tempfile
 import time
+import types
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -270,7 +271,15 @@ def _load_module(spec: KernelSpec, precision: str, layout: KernelLayout = Kernel
     _wp()
     name = layout.module_name(spec, precision)
     src = layout.source(spec, precision)
-    path = kernel_source_dir() / f"{name}.py"
+    mod = import_kernel_source(name, src, kernel_source_dir())
+    _MODULES[key] = mod
+    return mod
+
+
+def import_kernel_source(name: str, src: str, folder: Path) -> types.ModuleType:
+    """Write generated kernel source ``src`` to ``folder/name.py`` (atomically, only if it
+    changed) and import it as module ``name`` (Warp keys its kernel cache on it)."""
+    path = folder / f"{name}.py"
     if not path.exists() or path.read_text() != src:
         tmp = path.with_suffix(f".tmp{os.getpid()}")
         tmp.write_text(src)
@@ -280,7 +289,6 @@ def _load_module(spec: KernelSpec, precision: str, layout: KernelLayout = Kernel
     mod = importlib.util.module_from_spec(mspec)
     sys.modules[name] = mod
     mspec.loader.exec_module(mod)
-    _MODULES[key] = mod
     return mod
 
 
