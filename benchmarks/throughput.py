@@ -545,6 +545,28 @@ def _tile(ki: dict[str, np.ndarray], y0: np.ndarray, n: int, shared: bool = Fals
     return kin, np.ascontiguousarray(y0[:, idx])
 
 
+#: mesh cycles of the slowest mesh that every timed window covers (see settled_steps)
+SETTLED_CYCLES = 2
+
+
+def settled_steps(params: Any, cycles: int = SETTLED_CYCLES) -> int:
+    """Fewest RK4 steps a timed window may have: ``cycles`` periods of the slowest mesh
+    (the second planetary stage, ~29.7 Hz at the rated speed: 3371 steps of 2e-5 s).
+
+    Why: every run starts at t = 0, and with the statistics on the kernel's rate falls
+    over the first several hundred steps before it settles
+    (``benchmarks/results/window_nvidia-h200_2026-12-16T0806.json``: 3.40e8 over 174
+    steps, 2.78e8 over 3400, at N = 3e5; with the statistics off 4.34e8 over either).
+    A window set only by a target wall time is short at large N and long at small N,
+    which favoured the large N; a window over whole cycles of every mesh runs every
+    statistics path (the per-cycle load-sharing flushes of both planetary stages) as
+    a study of seconds does."""
+    from warp_scsg.kinematics import kinematics
+
+    f_slowest = min(kinematics(params, params.motor.rated_speed_rpm).mesh_frequencies)
+    return int(np.ceil(cycles / f_slowest / params.simulation.dt))
+
+
 def warp_rate(
     integ: Any,
     ki: dict[str, np.ndarray],
@@ -554,11 +576,14 @@ def warp_rate(
     dt: float,
     divergence: float,
     target_s: float = 1.5,
+    min_steps: int = 100,
     max_steps: int = 150_000,
     stats: bool = True,
     shared_inputs: bool = False,
 ) -> dict[str, Any]:
-    """Instance-steps per second of the Warp kernel at ``n`` instances (kernel time only)."""
+    """Instance-steps per second of the Warp kernel at ``n`` instances (kernel time only),
+    timed over at least ``min_steps`` steps from t = 0 (:func:`settled_steps`), longer
+    where ``target_s`` asks for it."""
     wp = _wp()
     dev = integ.device
     kin, yy = _tile(ki, y0, n, shared_inputs)
@@ -579,7 +604,7 @@ def warp_rate(
     s2 = int(np.clip(0.1 / max(est, 1e-9), 50, max_steps))
     p2 = once(s2)
     est = p2.run_seconds / s2
-    steps = int(np.clip(target_s / max(est, 1e-9), 100, max_steps))
+    steps = int(np.clip(target_s / max(est, 1e-9), min_steps, max(max_steps, min_steps)))
     run = once(steps)
     row: dict[str, Any] = {
         "n": n,
@@ -587,6 +612,7 @@ def warp_rate(
         "kernel_s": run.run_seconds,
         "instance_steps_per_s": n * steps / run.run_seconds,
         "step_latency_us": run.run_seconds / steps * 1e6,
+        "simulated_s": steps * dt,
         "ok": int((run.status == 0).sum()),
         "stats": stats,
         "shared_inputs": shared_inputs,
@@ -610,8 +636,10 @@ def warp_sweep(
     dt: float,
     divergence: float,
     target_s: float,
+    min_steps: int = 100,
 ) -> dict[str, Any]:
-    """The kernel over the sizes, ascending (the memory high-water mark grows with N)."""
+    """The kernel over the sizes, ascending (the memory high-water mark grows with N),
+    each timed over at least ``min_steps`` steps (:func:`settled_steps`)."""
     wp = _wp()
     dev = integ.device
     bpi = bytes_per_instance(ki)
@@ -629,7 +657,16 @@ def warp_sweep(
             )
             continue
         try:
-            row = warp_rate(integ, ki, y0, n, dt=dt, divergence=divergence, target_s=target_s)
+            row = warp_rate(
+                integ,
+                ki,
+                y0,
+                n,
+                dt=dt,
+                divergence=divergence,
+                target_s=target_s,
+                min_steps=min_steps,
+            )
             if "mempool_used_high_B" in row:
                 row["mempool_high_per_instance_B"] = row["mempool_used_high_B"] / n
         except Exception as exc:  # noqa: BLE001 - keep the other sizes
@@ -648,14 +685,21 @@ _ROW_KEYS = ("n", "steps", "kernel_s", "run_s", "instance_steps_per_s", "ok", "s
 
 
 def bound_evidence(
-    integ: Any, ki: dict, y0: np.ndarray, n: int, *, dt: float, divergence: float
+    integ: Any,
+    ki: dict,
+    y0: np.ndarray,
+    n: int,
+    *,
+    dt: float,
+    divergence: float,
+    min_steps: int = 100,
 ) -> dict[str, Any]:
-    """Rate at one N with the statistics off, and with every input shared (one column)."""
-    base = warp_rate(integ, ki, y0, n, dt=dt, divergence=divergence, target_s=1.0)
-    nostats = warp_rate(integ, ki, y0, n, dt=dt, divergence=divergence, target_s=1.0, stats=False)
-    shared = warp_rate(
-        integ, ki, y0, n, dt=dt, divergence=divergence, target_s=1.0, shared_inputs=True
-    )
+    """Rate at one N with the statistics off, and with every input shared (one column),
+    each over at least ``min_steps`` steps."""
+    kw = {"dt": dt, "divergence": divergence, "target_s": 1.0, "min_steps": min_steps}
+    base = warp_rate(integ, ki, y0, n, **kw)
+    nostats = warp_rate(integ, ki, y0, n, stats=False, **kw)
+    shared = warp_rate(integ, ki, y0, n, shared_inputs=True, **kw)
     r0 = base["instance_steps_per_s"]
     return {
         "n": n,
@@ -1007,9 +1051,11 @@ def jax_sweep(
     sizes: tuple[int, ...],
     target_s: float,
     sparse_sizes: tuple[int, ...] = (),
+    min_steps: int = 20,
 ) -> dict[str, Any]:
     """The JAX peer over the sizes: the dense formulation at each, the sparse one at
-    ``sparse_sizes`` (the comparison takes the faster of the two at each N)."""
+    ``sparse_sizes`` (the comparison takes the faster of the two at each N), each timed
+    over at least ``min_steps`` steps, as the Warp sweep is."""
     from benchmarks import jax_peer as jp
 
     jax = jp._jax()
@@ -1051,6 +1097,8 @@ def jax_sweep(
                 n,
                 dt=params.simulation.dt,
                 target_seconds=target_s,
+                min_steps=min_steps,
+                max_steps=max(20_000, min_steps),
                 peer=peers[form],
             )
             row["formulation"] = form
@@ -1290,7 +1338,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
     device = args.device
     gpu = args.gpu
-    date = _dt.date.today().isoformat()
+    # one file per run (two runs on one day must not overwrite each other)
+    date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H%M")
     if gpu:
         name = nvidia_smi().get("name") or "gpu"
     else:
@@ -1308,7 +1357,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     model = get_model(params)
     dt = params.simulation.dt
     div = params.simulation.divergence_deflection
-    rec.res["model"] = {"dt": dt, "duration": params.simulation.duration, "n_state": 141}
+    # every timed window (Warp and JAX) covers whole cycles of the slowest mesh
+    window = args.window_steps if args.window_steps is not None else settled_steps(params)
+    if window < 1:
+        raise SystemExit(f"--window-steps must be at least 1, not {window}")
+    rec.res["model"] = {
+        "dt": dt,
+        "duration": params.simulation.duration,
+        "n_state": 141,
+        "window_steps": window,
+        "window_simulated_s": window * dt,
+    }
     rec.section("kernel_op_counts", kernel_op_counts, model, "fp32")
     cold = None
     if gpu:
@@ -1346,6 +1405,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 dt=dt,
                 divergence=div,
                 target_s=args.target_seconds,
+                min_steps=window,
             )
             rec.res["warp_memory"] = {
                 "free_before_kernel_load_B": free0,
@@ -1362,6 +1422,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 min(int(best_n), 262_144),  # the card is full there; uploads stay short
                 dt=dt,
                 divergence=div,
+                min_steps=window,
                 need_s=40,
             )
         rec.section("ceilings", ceilings, device, need_s=20)
@@ -1394,15 +1455,33 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             need_s=30,
         )
         jsizes = _sizes(args.jax_sizes, DEFAULT_JAX_SIZES if gpu else (1, 16, 64, 256))
-        ssizes = _sizes(args.jax_sparse_sizes, tuple(n for n in jsizes if n >= 10_000 or not gpu))
-        rec.section("jax_sweep", jax_sweep, rec, model, params, jsizes, args.target_seconds, ssizes)
+        # the sparse formulation lost to the dense one at 1e5 and 1e6 in every GPU run, and
+        # a settled window at 1e6 takes it over a minute: 1e4 and 1e5 only on a GPU
+        ssizes = _sizes(
+            args.jax_sparse_sizes,
+            tuple(n for n in jsizes if 10_000 <= n <= 100_000 or not gpu),
+        )
+        rec.section(
+            "jax_sweep",
+            jax_sweep,
+            rec,
+            model,
+            params,
+            jsizes,
+            args.target_seconds,
+            ssizes,
+            min_steps=window,
+        )
     if gpu and args.ncu:
         bn = rec.res.get("warp_gpu_sweep", {}).get("best", {}).get("n", 100_000)
         rec.section(
             "ncu",
             ncu_profile,
             min(int(bn), 262_144),
-            20,
+            # past the first cycle boundaries of the stage-3 meshes, where the statistics
+            # already cost nearly their settled share (window study); a settled window
+            # replayed once per ncu pass would take minutes
+            min(window, 600),
             device,
             min(150.0, max(rec.remaining() - 20, 20)),
             need_s=45,
@@ -1450,6 +1529,12 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", default="benchmarks/results", help="folder of the JSON ('' none)")
     ap.add_argument("--budget", type=float, default=330.0, help="seconds for the whole run")
     ap.add_argument("--target-seconds", type=float, default=1.0, help="timed run length")
+    ap.add_argument(
+        "--window-steps",
+        type=int,
+        help="fewest steps of every timed window (default: two periods of the slowest mesh, "
+        "see settled_steps)",
+    )
     ap.add_argument(
         "--layout",
         default="",

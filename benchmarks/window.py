@@ -1,0 +1,192 @@
+"""Rate of the fused RK4 kernel against the length of the timed window.
+
+``benchmarks.throughput`` times every N from t = 0 over as many steps as fill its target
+seconds, so a large N is timed over a short simulated span and a small N over a long
+one. This measures, on one card and for the given layouts, the rate at fixed N over
+several step counts, with the statistics on from step 0, on from half-way, and off,
+so that a dependence of the rate on the simulated span is seen rather than guessed.
+
+    python -m benchmarks.window --out "$OUT" --variants 4 4::ys+ga+np \
+        --sizes 3e5,1e6 --steps 174,580,1700,3400
+
+Variants are written as in ``benchmarks.layouts``; ``VARIANT@EDIT`` (diagnosis only)
+times the layout's kernel with a source edit of ``EDITS`` applied, e.g.
+``4::ys+ga+np@noflush``. ``--precompile`` builds the sm_90 binaries here (no GPU
+needed); carry ``.wpcache``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+from benchmarks.layouts import _resolved, _variant
+from benchmarks.readme_table import layout_label
+from benchmarks.throughput import _pool, _tile, environment, slug
+
+#: source edits for diagnosis: name -> (pattern, replacement, what it removes); never
+#: used by the product, only to locate where the time goes
+EDITS = {
+    "noflush": (
+        r"^(\s*)if cyc != (.+):$",
+        r"\1if cyc != \2 and step < 0:",
+        "the mesh-cycle boundaries of the load sharing (no cycle ends, no flush of the "
+        "per-cycle maxima); the per-step maxima stay",
+    ),
+}
+
+
+def edited_variant(text: str, spec: Any, device: str) -> tuple[dict[str, Any], str]:
+    """Layout knobs of ``text`` ('VARIANT[@EDIT]'); with an edit, its edited fp32 module is
+    registered so that ``BatchedRK4`` with these knobs loads it. Returns (knobs, label)."""
+    from warp_scsg.kernels import rk4
+
+    rk4._wp()  # the kernel cache directory is set before the edited module imports Warp
+    base, _, edit = text.partition("@")
+    v = _resolved(_variant(base))
+    label = layout_label(v)
+    if not edit:
+        return v, label
+    if edit not in EDITS:
+        raise SystemExit(f"unknown edit {edit!r} in {text!r} (known: {sorted(EDITS)})")
+    pattern, repl, _ = EDITS[edit]
+    layout = rk4.KernelLayout(**v)
+    src, count = re.subn(pattern, repl, layout.source(spec, "fp32"), flags=re.M)
+    if count == 0:
+        raise SystemExit(f"edit {edit!r} matched nothing in {label}")
+    name = f"{layout.module_name(spec, 'fp32')}_{edit}"
+    mod = rk4.import_kernel_source(name, src, rk4.kernel_source_dir())
+    rk4._MODULES[(spec.digest(), "fp32", layout)] = mod
+    return v, f"{label} @{edit} ({count} lines)"
+
+
+#: when the statistics start: name -> window_step as a function of the step count
+_WINDOWS = {
+    "stats_from_0": lambda steps: 0,
+    "stats_from_half": lambda steps: steps // 2,
+    "stats_off": lambda steps: steps,
+}
+
+
+def timed(
+    integ: Any,
+    ki: dict,
+    y0: Any,
+    n: int,
+    steps: int,
+    window_step: int,
+    *,
+    dt: float,
+    divergence: float,
+) -> dict[str, Any]:
+    """One launch of ``steps`` steps from t = 0 at ``n`` instances; kernel seconds."""
+    kin, yy = _tile(ki, y0, n)
+    run = integ.run(
+        kin,
+        yy,
+        dt=dt,
+        n_steps=steps,
+        window_step=window_step,
+        divergence=divergence,
+        chunk_steps=steps,
+    )
+    return {
+        "n": n,
+        "steps": steps,
+        "window_step": window_step,
+        "simulated_s": steps * dt,
+        "kernel_s": run.run_seconds,
+        "instance_steps_per_s": n * steps / run.run_seconds,
+        "ok": int((run.status == 0).sum()),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", default=["4"])
+    ap.add_argument("--sizes", default="300000,1000000")
+    ap.add_argument("--steps", default="174,580,1700,3400")
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--out", default="")
+    ap.add_argument("--precompile", action="store_true", help="only build the sm_90 binaries")
+    a = ap.parse_args()
+
+    import warp_scsg as ws
+    from warp_scsg.kernels.rk4 import BatchedRK4
+    from warp_scsg.simulate import get_model, kernel_spec
+
+    params = ws.load_params()
+    model = get_model(params)
+    spec = kernel_spec(model)
+    dt = params.simulation.dt
+    div = params.simulation.divergence_deflection
+    ki, y0, _ = _pool(model, params)
+    sizes = [int(float(s)) for s in a.sizes.split(",")]
+    step_counts = [int(float(s)) for s in a.steps.split(",")]
+    if a.precompile:
+        import warp as wp
+
+        from warp_scsg.kernels.rk4 import KernelLayout, _load_module
+
+        for text in a.variants:
+            t = time.perf_counter()
+            v, label = edited_variant(text, spec, a.device)
+            wp.compile_aot_module(_load_module(spec, "fp32", KernelLayout(**v)), arch=90)
+            print(f"{label}: {time.perf_counter() - t:.1f} s")
+        return
+    res: dict[str, Any] = {
+        "issue": 7,
+        "what": "rate of the fused RK4 kernel (fp32, full model) against the timed window",
+        "date": _dt.datetime.now(_dt.UTC).isoformat(),
+        "environment": environment(True, a.device),
+        "dt": dt,
+        "edits": {k: e[2] for k, e in EDITS.items()},
+        "variants": [],
+    }
+    for text in a.variants:
+        v, label = edited_variant(text, spec, a.device)
+        integ = BatchedRK4(spec, "fp32", a.device, **v)
+        timed(integ, ki, y0, 1000, 50, 0, dt=dt, divergence=div)  # load and warm up
+        row: dict[str, Any] = {**v, "variant": text, "label": label, "rows": []}
+        for n in sizes:
+            for steps in step_counts:
+                for name, window in _WINDOWS.items():
+                    t = time.perf_counter()
+                    r = timed(integ, ki, y0, n, steps, window(steps), dt=dt, divergence=div)
+                    r["statistics"] = name
+                    r["wall_s"] = time.perf_counter() - t
+                    row["rows"].append(r)
+                    print(
+                        f"{text:24s} N={n:>8d} steps={steps:>6d} "
+                        f"{name:16s} {r['instance_steps_per_s']:.3e}",
+                        flush=True,
+                    )
+        res["variants"].append(row)
+        _save(res, a.out)
+        del integ
+    path = _save(res, a.out)
+    if path:
+        print("wrote", path)
+
+
+def _save(res: dict[str, Any], out: str) -> Path | None:
+    if not out:
+        return None
+    name = res["environment"].get("nvidia_smi", {}).get("name") or "gpu"
+    stamp = res["date"][:16].replace(":", "")
+    path = Path(out) / f"window_{slug(str(name))}_{stamp}.json"
+    os.makedirs(out, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(res, indent=1, default=str))
+    os.replace(tmp, path)
+    return path
+
+
+if __name__ == "__main__":
+    main()
