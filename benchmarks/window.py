@@ -42,28 +42,47 @@ EDITS = {
 }
 
 
-def edited_variant(text: str, spec: Any, device: str) -> tuple[dict[str, Any], str]:
-    """Layout knobs of ``text`` ('VARIANT[@EDIT]'); with an edit, its edited fp32 module is
-    registered so that ``BatchedRK4`` with these knobs loads it. Returns (knobs, label)."""
+def edited_module(text: str, spec: Any) -> tuple[dict[str, Any], str, Any]:
+    """Layout knobs, label and fp32 kernel module of ``text`` ('VARIANT[@EDIT]'); with an
+    edit, the module is built from the layout's source with the edit applied."""
     from warp_scsg.kernels import rk4
 
     rk4._wp()  # the kernel cache directory is set before the edited module imports Warp
     base, _, edit = text.partition("@")
     v = _resolved(_variant(base))
+    layout = rk4.KernelLayout(**v)
     label = layout_label(v)
     if not edit:
-        return v, label
+        return v, label, rk4._load_module(spec, "fp32", layout)
     if edit not in EDITS:
         raise SystemExit(f"unknown edit {edit!r} in {text!r} (known: {sorted(EDITS)})")
     pattern, repl, _ = EDITS[edit]
-    layout = rk4.KernelLayout(**v)
     src, count = re.subn(pattern, repl, layout.source(spec, "fp32"), flags=re.M)
     if count == 0:
         raise SystemExit(f"edit {edit!r} matched nothing in {label}")
     name = f"{layout.module_name(spec, 'fp32')}_{edit}"
     mod = rk4.import_kernel_source(name, src, rk4.kernel_source_dir())
-    rk4._MODULES[(spec.digest(), "fp32", layout)] = mod
-    return v, f"{label} @{edit} ({count} lines)"
+    return v, f"{label} @{edit} ({count} lines)", mod
+
+
+def edited_integrator(text: str, spec: Any, device: str) -> tuple[Any, dict[str, Any], str]:
+    """A ``BatchedRK4`` that runs the kernel of ``text`` (see :func:`edited_module`). The
+    edited module is registered under its layout's key only while the integrator is
+    built, so nothing else in the process loads it."""
+    from warp_scsg.kernels import rk4
+
+    v, label, mod = edited_module(text, spec)
+    key = (spec.digest(), "fp32", rk4.KernelLayout(**v))
+    before = rk4._MODULES.get(key)
+    rk4._MODULES[key] = mod
+    try:
+        integ = rk4.BatchedRK4(spec, "fp32", device, **v)
+    finally:
+        if before is None:
+            rk4._MODULES.pop(key, None)
+        else:
+            rk4._MODULES[key] = before
+    return integ, v, label
 
 
 #: when the statistics start: name -> window_step as a function of the step count
@@ -118,7 +137,6 @@ def main() -> None:
     a = ap.parse_args()
 
     import warp_scsg as ws
-    from warp_scsg.kernels.rk4 import BatchedRK4
     from warp_scsg.simulate import get_model, kernel_spec
 
     params = ws.load_params()
@@ -132,12 +150,10 @@ def main() -> None:
     if a.precompile:
         import warp as wp
 
-        from warp_scsg.kernels.rk4 import KernelLayout, _load_module
-
         for text in a.variants:
             t = time.perf_counter()
-            v, label = edited_variant(text, spec, a.device)
-            wp.compile_aot_module(_load_module(spec, "fp32", KernelLayout(**v)), arch=90)
+            _, label, mod = edited_module(text, spec)
+            wp.compile_aot_module(mod, arch=90)
             print(f"{label}: {time.perf_counter() - t:.1f} s")
         return
     res: dict[str, Any] = {
@@ -150,8 +166,7 @@ def main() -> None:
         "variants": [],
     }
     for text in a.variants:
-        v, label = edited_variant(text, spec, a.device)
-        integ = BatchedRK4(spec, "fp32", a.device, **v)
+        integ, v, label = edited_integrator(text, spec, a.device)
         timed(integ, ki, y0, 1000, 50, 0, dt=dt, divergence=div)  # load and warm up
         row: dict[str, Any] = {**v, "variant": text, "label": label, "rows": []}
         for n in sizes:

@@ -196,3 +196,56 @@ def test_best_flags_skips_what_layout_flags_cannot_express(tmp_path):
     path = tmp_path / "layouts_x.json"
     path.write_text(json.dumps(res))
     assert layouts.best_flags(path, 10) == "ga"
+
+
+def test_settled_window_covers_the_slowest_mesh(params, model):
+    """Every timed window covers two periods of the slowest mesh, and warp_rate keeps to
+    at least that many steps however short its target time."""
+    from warp_scsg.kinematics import kinematics
+
+    steps = throughput.settled_steps(params)
+    f = kinematics(params, params.motor.rated_speed_rpm).mesh_frequencies
+    assert min(f) == f[3]  # the second planetary stage
+    period_steps = 1.0 / f[3] / params.simulation.dt
+    assert 2 * period_steps <= steps < 2 * period_steps + 1
+    integ, _ = throughput.load_kernel(model, "fp32", "cpu")
+    ki, y0, _ = throughput._pool(model, params, 3)
+    row = throughput.warp_rate(
+        integ, ki, y0, 2, dt=params.simulation.dt, divergence=1e-3, target_s=1e-6, min_steps=321
+    )
+    assert row["steps"] == 321 and row["ok"] == 2
+    assert row["simulated_s"] == 321 * params.simulation.dt
+
+
+def test_window_edit_removes_the_cycle_flushes(params, model, tmp_path, monkeypatch):
+    """benchmarks.window: the 'noflush' diagnosis edit leaves the per-cycle load sharing
+    without a cycle end, only in the integrator it builds, and the run is recorded."""
+    from benchmarks import window
+    from warp_scsg.kernels import rk4
+    from warp_scsg.simulate import kernel_spec
+
+    spec = kernel_spec(model)
+    ki, y0, _ = throughput._pool(model, params, 3)
+    kin, yy = throughput._tile(ki, y0, 3)
+    dt = params.simulation.dt
+
+    def flushes(integ):  # mesh cycles ended (rows 4, 5) after 700 steps
+        run = integ.run(kin, yy, dt=dt, n_steps=700, window_step=0, divergence=1e-3)
+        return run.acc_cycle[4:6]
+
+    plain, v, _ = window.edited_integrator("4", spec, "cpu")
+    edited, v2, label = window.edited_integrator("4@noflush", spec, "cpu")
+    assert v == v2 and "@noflush (2 lines)" in label
+    assert (flushes(plain)[0] >= 1).all()  # stage 3 (172 Hz) ends a cycle by 700 steps
+    assert (flushes(edited) == 0).all()
+    # the edited module was registered only while its integrator was built
+    again = rk4.BatchedRK4(spec, "fp32", "cpu", **v)
+    assert again.module is plain.module and again.module is not edited.module
+    argv = ["window", "--device", "cpu", "--variants", "4@noflush", "--sizes", "3"]
+    monkeypatch.setattr(sys, "argv", [*argv, "--steps", "20", "--out", str(tmp_path)])
+    window.main()
+    res = json.loads(next(tmp_path.glob("window_*.json")).read_text())
+    rows = res["variants"][0]["rows"]
+    assert {r["statistics"] for r in rows} == {"stats_from_0", "stats_from_half", "stats_off"}
+    assert [r["window_step"] for r in rows] == [0, 10, 20]
+    assert all(r["ok"] == 3 for r in rows) and "noflush" in res["edits"]
