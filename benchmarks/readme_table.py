@@ -48,7 +48,8 @@ def latest(results: Path) -> dict[str, tuple[Path, dict[str, Any]] | None]:
 
 def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
     """The newest full GPU throughput run (one with the JAX comparison) of each card,
-    the H100 (the issue's target card) first."""
+    the H100 (the issue's target card) first; a run timed over settled windows
+    (``model.window_steps``) before any run timed without them, whatever their dates."""
     best: dict[str, tuple[Path, dict[str, Any]]] = {}
     for p in sorted(results.glob("throughput_*.json")):
         r = _load(p)
@@ -57,9 +58,13 @@ def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
         if "speedup_vs_jax_at_best" not in (r.get("summary") or {}):
             continue  # a partial run (e.g. --no-jax): kept, but not the table's run
         card = _card(r)
-        if card not in best or _date(r) >= _date(best[card][1]):
+        if card not in best or _rank(r) >= _rank(best[card][1]):
             best[card] = (p, r)
     return [best[c] for c in sorted(best, key=lambda c: ("H100" not in c, c))]
+
+
+def _rank(r: dict[str, Any]) -> tuple[bool, str]:
+    return ("window_steps" in (r.get("model") or {}), _date(r))
 
 
 def _fmt(x: Any) -> str:
@@ -183,6 +188,19 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
             )
         a("")
         facts = []
+        m = g.get("model") or {}
+        if "window_steps" in m:
+            facts.append(
+                f"every timed window (Warp and JAX) at least {m['window_steps']} steps from t = 0 "
+                f"({_fmt(1e3 * m['window_simulated_s'])} ms simulated, two periods of the "
+                "slowest mesh: the statistics' cost has settled)"
+            )
+        else:
+            facts.append(
+                "timed windows set by the target time only: a large N ran few steps from "
+                "t = 0, where the statistics cost less, so its rate is biased up "
+                "(`benchmarks/results/window_*.json`)"
+            )
         kp = g.get("kernel_properties") or {}
         if "layout" in kp:
             facts.append(f"kernel layout: {layout_label(kp['layout'])}")
