@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.readme_table import layout_label
-from benchmarks.throughput import _pool, _wp, environment, slug, warp_rate
+from benchmarks.throughput import _pool, _wp, environment, settled_steps, slug, warp_rate
 
 #: statistics compared between layouts (relative to their scale over the pool)
 _STATS = ("acc_mesh", "acc_scalar", "acc_lsc", "state")
@@ -160,6 +160,12 @@ def main() -> None:
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--out", default="")
     ap.add_argument("--target-seconds", type=float, default=1.0)
+    ap.add_argument(
+        "--window-steps",
+        type=int,
+        help="fewest steps of every timed window (default: benchmarks.throughput's "
+        "settled_steps, two periods of the slowest mesh)",
+    )
     ap.add_argument("--check-n", type=int, default=512)
     ap.add_argument("--check-steps", type=int, default=3000)
     ap.add_argument(
@@ -197,12 +203,16 @@ def main() -> None:
         return
     dt = params.simulation.dt
     div = params.simulation.divergence_deflection
+    window = a.window_steps if a.window_steps is not None else settled_steps(params)
+    if window < 1:
+        raise SystemExit(f"--window-steps must be at least 1, not {window}")
     res: dict[str, Any] = {
         "issue": 7,
         "what": "thread layouts of the fused RK4 kernel (fp32, full model, statistics on)",
         "date": _dt.datetime.now(_dt.UTC).isoformat(),
         "environment": environment(True, a.device),
         "dt": dt,
+        "window_steps": window,
         "variants": [],
     }
     ki, y0, _ = _pool(model, params)
@@ -237,7 +247,16 @@ def main() -> None:
         row["agreement_vs_first"] = agreement(base_run, run)
         row["rates"] = []
         for n in sizes:
-            r = warp_rate(integ, ki, y0, n, dt=dt, divergence=div, target_s=a.target_seconds)
+            r = warp_rate(
+                integ,
+                ki,
+                y0,
+                n,
+                dt=dt,
+                divergence=div,
+                target_s=a.target_seconds,
+                min_steps=window,
+            )
             row["rates"].append(r)
             print(
                 f"{layout_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} inst-steps/s",
@@ -246,7 +265,15 @@ def main() -> None:
         row["rates_stats_off"] = []
         for n in off_sizes:
             r = warp_rate(
-                integ, ki, y0, n, dt=dt, divergence=div, target_s=a.target_seconds, stats=False
+                integ,
+                ki,
+                y0,
+                n,
+                dt=dt,
+                divergence=div,
+                target_s=a.target_seconds,
+                min_steps=window,
+                stats=False,
             )
             row["rates_stats_off"].append(r)
             print(

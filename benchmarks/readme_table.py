@@ -49,7 +49,8 @@ def latest(results: Path) -> dict[str, tuple[Path, dict[str, Any]] | None]:
 def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
     """The newest full GPU throughput run (one with the JAX comparison) of each card,
     the H100 (the issue's target card) first; a run timed over settled windows
-    (``model.window_steps``) before any run timed without them, whatever their dates."""
+    (``model.window_steps``) before any run timed without them, and a run of the
+    package's kernel before one with its lane defaults replaced, whatever their dates."""
     best: dict[str, tuple[Path, dict[str, Any]]] = {}
     for p in sorted(results.glob("throughput_*.json")):
         r = _load(p)
@@ -63,8 +64,11 @@ def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
     return [best[c] for c in sorted(best, key=lambda c: ("H100" not in c, c))]
 
 
-def _rank(r: dict[str, Any]) -> tuple[bool, str]:
-    return ("window_steps" in (r.get("model") or {}), _date(r))
+def _rank(r: dict[str, Any]) -> tuple[bool, bool, str]:
+    """Settled windows first, then the package's own kernel (no lane defaults replaced
+    for the run), then the newest."""
+    settled = "window_steps" in (r.get("model") or {})
+    return (settled, not r.get("lane_defaults_override"), _date(r))
 
 
 def _fmt(x: Any) -> str:
@@ -160,18 +164,21 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
         a("| target | measured | met |")
         a("|---|---|---|")
         wb = sm.get("warp_best") or {}
+        # a run timed without settled windows: its large-N rates are biased up, so its
+        # verdicts on the rate targets are not the kernel's
+        biased = "" if "window_steps" in (g.get("model") or {}) else " (short windows: biased up)"
         if wb:
             a(
                 f"| >= {_fmt(t.get('instance_steps_per_s'))} instance-steps/s | "
                 f"{_fmt(wb.get('instance_steps_per_s'))} at N = {wb.get('n')} | "
-                f"{'yes' if sm.get('target_rate_met') else 'no'} |"
+                f"{'yes' if sm.get('target_rate_met') else 'no'}{biased} |"
             )
         if "speedup_vs_jax_at_best" in sm:
             a(
                 f"| >= {_fmt(t.get('speedup_vs_jax'))}x the JAX peer at the same N | "
                 f"{_fmt(sm['speedup_vs_jax_at_best'])}x (min over N "
                 f"{_fmt(sm.get('speedup_vs_jax_min'))}x) | "
-                f"{'yes' if sm.get('target_vs_jax_met') else 'no'} |"
+                f"{'yes' if sm.get('target_vs_jax_met') else 'no'}{biased} |"
             )
         if "e2e_wall_s_warm_cache" in sm:
             e2e = g.get("e2e_study") or {}
@@ -320,7 +327,14 @@ def _layouts_table(runs: list[tuple[Path, dict[str, Any]]], window_s: float) -> 
         f"Kernel thread layouts, {_card(newest)}, {_date(newest)[:10]}"
         " (`python -m benchmarks.layouts`; each call's statistics checked against its"
         " first layout on random instances, `agreement_vs_first` in the JSON;"
-        " instance-steps/s):",
+        " instance-steps/s"
+        + (
+            f", every window at least {min(r['window_steps'] for _, r in picked)} steps):"
+            if all("window_steps" in r for _, r in picked)
+            else "; windows set by the target time only, so few steps from t = 0 at a large"
+            " N, where the statistics cost less: biased up, and more so for some layouts"
+            " than others, see `window_*.json`):"
+        ),
         "",
         "| call (UTC) | layout | registers | local B | "
         + " | ".join(f"N = {n:,}" for n in sizes)

@@ -371,14 +371,33 @@ def lsc_lines(spec: KernelSpec, s: int, fms: list[str], idx: str) -> list[str]:
     ``fms``: the 8 mesh-force expressions (4 sun-planet, 4 ring-planet) of the stage.
     Within a mesh cycle the per-planet maxima are kept; when a cycle ends, its
     H = 4 max_i / sum max (eqs 29-30) enters the running maximum and sums.
+
+    At a cycle's end every accumulator the flush updates is read into a local before
+    any is written, then written back: Warp's arrays may alias, so an update written
+    as ``a[q] = a[q] + h`` makes each read wait for the store before it, and the
+    flush's 14 entries are cold (they change once a cycle, so they come from L2 or
+    DRAM). Written in turn they cost ~30 % of the kernel's time on an H200 (a cycle
+    ends every 291 steps of stage 3 in each instance, and the instance's block waits at
+    its next barrier): ``benchmarks/results/window_nvidia-h200_2026-12-16T0840.json``,
+    3.08e8 instance-steps/s over 1700 steps against 4.38e8 with the flush edited out.
     """
+    c_run, c_started, c_count = s, 2 + s, 4 + s
+    sums = [[24 + s * 8 + ty * 4 + pn for pn in range(4)] for ty in range(2)]
+    h_max = [16 + s * 2 + ty for ty in range(2)]
+    h_sum = [20 + s * 2 + ty for ty in range(2)]
+    cold = [q for ty in range(2) for q in (*sums[ty], h_max[ty], h_sum[ty])]
     L = [
         f"fr = rpm0 * wp.float64({spec.stage_freq_per_rpm[2 + s]!r})",
         "cyc = wp.int64(wp.floor(fr * t))",
-        f"if cyc != acc_cycle[{s}, {idx}]:",
-        f"    if acc_cycle[{s}, {idx}] >= wp.int64(0) and acc_cycle[{2 + s}, {idx}] != wp.int64(0):",
+        f"if cyc != acc_cycle[{c_run}, {idx}]:",
+        # the reads at once, before the test that needs one of them
+        f"    started = acc_cycle[{c_started}, {idx}]",
+        f"    n_cycles = acc_cycle[{c_count}, {idx}]",
     ]
     b = L.append
+    for q in cold:
+        b(f"    fl{q} = acc_lsc[{q}, {idx}]")
+    b(f"    if acc_cycle[{c_run}, {idx}] >= wp.int64(0) and started != wp.int64(0):")
     for ty in range(2):
         base = s * 8 + ty * 4
         b("        tot = REAL(0.0)")
@@ -386,17 +405,19 @@ def lsc_lines(spec: KernelSpec, s: int, fms: list[str], idx: str) -> list[str]:
             b(f"        tot = tot + acc_lsc[{base + pn}, {idx}]")
         b("        hm = REAL(0.0)")
         for pn in range(4):
-            q = 24 + base + pn
+            q = sums[ty][pn]
             b(f"        h = REAL(4.0) * acc_lsc[{base + pn}, {idx}] / tot")
             b("        hm = wp.max(hm, h)")
-            b(f"        acc_lsc[{q}, {idx}] = acc_lsc[{q}, {idx}] + h")
-        q2, q3 = 16 + s * 2 + ty, 20 + s * 2 + ty
-        b(f"        acc_lsc[{q2}, {idx}] = wp.max(acc_lsc[{q2}, {idx}], hm)")
-        b(f"        acc_lsc[{q3}, {idx}] = acc_lsc[{q3}, {idx}] + hm")
-    b(f"        acc_cycle[{4 + s}, {idx}] = acc_cycle[{4 + s}, {idx}] + wp.int64(1)")
-    b(f"    if acc_cycle[{s}, {idx}] >= wp.int64(0):")
-    b(f"        acc_cycle[{2 + s}, {idx}] = wp.int64(1)")
-    b(f"    acc_cycle[{s}, {idx}] = cyc")
+            b(f"        fl{q} = fl{q} + h")
+        b(f"        fl{h_max[ty]} = wp.max(fl{h_max[ty]}, hm)")
+        b(f"        fl{h_sum[ty]} = fl{h_sum[ty]} + hm")
+    b("        n_cycles = n_cycles + wp.int64(1)")
+    for q in cold:
+        b(f"        acc_lsc[{q}, {idx}] = fl{q}")
+    b(f"        acc_cycle[{c_count}, {idx}] = n_cycles")
+    b(f"    if acc_cycle[{c_run}, {idx}] >= wp.int64(0):")
+    b(f"        acc_cycle[{c_started}, {idx}] = wp.int64(1)")
+    b(f"    acc_cycle[{c_run}, {idx}] = cyc")
     for q in range(8):
         b(f"    acc_lsc[{s * 8 + q}, {idx}] = {fms[q]}")
     b("else:")
