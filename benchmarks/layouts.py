@@ -164,7 +164,7 @@ def main() -> None:
         "--window-steps",
         type=int,
         help="fewest steps of every timed window (default: benchmarks.throughput's "
-        "settled_steps, two periods of the slowest mesh)",
+        "settled_steps, three periods of the slowest mesh)",
     )
     ap.add_argument("--check-n", type=int, default=512)
     ap.add_argument("--check-steps", type=int, default=3000)
@@ -213,6 +213,7 @@ def main() -> None:
         "environment": environment(True, a.device),
         "dt": dt,
         "window_steps": window,
+        "window_settled": window >= settled_steps(params),
         "variants": [],
     }
     ki, y0, _ = _pool(model, params)

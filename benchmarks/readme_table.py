@@ -64,11 +64,27 @@ def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
     return [best[c] for c in sorted(best, key=lambda c: ("H100" not in c, c))]
 
 
-def _rank(r: dict[str, Any]) -> tuple[bool, bool, str]:
-    """Settled windows first, then the package's own kernel (no lane defaults replaced
-    for the run), then the newest."""
-    settled = "window_steps" in (r.get("model") or {})
-    return (settled, not r.get("lane_defaults_override"), _date(r))
+def _rank(r: dict[str, Any]) -> tuple[int, bool, str]:
+    """Settled windows first, then windows of a fixed minimum that is shorter, then the
+    package's own kernel (no lane defaults replaced for the run), then the newest."""
+    order = {"settled": 2, "short": 1, "none": 0}[window_kind(r.get("model") or {})[0]]
+    return (order, not r.get("lane_defaults_override"), _date(r))
+
+
+def window_kind(m: dict[str, Any]) -> tuple[str, int | None, int]:
+    """How a run's (or layouts call's) record ``m`` timed its windows: ('settled' | 'short'
+    | 'none', its fewest steps or None, the settled count now). 'short': a fixed minimum
+    below :func:`benchmarks.throughput.settled_steps` (files before ``window_settled``
+    are judged against today's definition); 'none': set by the target time only."""
+    import warp_scsg as ws
+    from benchmarks.throughput import settled_steps
+
+    need = settled_steps(ws.load_params())
+    steps = m.get("window_steps")
+    if steps is None:
+        return "none", None, need
+    settled = m.get("window_settled", int(steps) >= need)
+    return ("settled" if settled else "short"), int(steps), need
 
 
 def _fmt(x: Any) -> str:
@@ -166,7 +182,12 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
         wb = sm.get("warp_best") or {}
         # a run timed without settled windows: its large-N rates are biased up, so its
         # verdicts on the rate targets are not the kernel's
-        biased = "" if "window_steps" in (g.get("model") or {}) else " (short windows: biased up)"
+        kind, steps, need = window_kind(g.get("model") or {})
+        biased = {
+            "settled": "",
+            "short": f" (windows of {steps} < {need} steps: may be biased up)",
+            "none": " (short windows: biased up)",
+        }[kind]
         if wb:
             a(
                 f"| >= {_fmt(t.get('instance_steps_per_s'))} instance-steps/s | "
@@ -196,11 +217,18 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
         a("")
         facts = []
         m = g.get("model") or {}
-        if "window_steps" in m:
+        if kind == "settled":
             facts.append(
-                f"every timed window (Warp and JAX) at least {m['window_steps']} steps from t = 0 "
-                f"({_fmt(1e3 * m['window_simulated_s'])} ms simulated, two periods of the "
-                "slowest mesh: the statistics' cost has settled)"
+                f"every timed window (Warp and JAX) at least {steps} steps from t = 0 "
+                f"({_fmt(1e3 * m['window_simulated_s'])} ms simulated, {need} needed: "
+                "every instance flushes the load sharing of both planetary stages)"
+            )
+        elif kind == "short":
+            facts.append(
+                f"every timed window (Warp and JAX) at least {steps} steps from t = 0, fewer "
+                f"than the {need} now needed for the stage-4 load-sharing flush to run in "
+                "every instance: rates may be biased up a little (the default lost 3.5 % from 1700 "
+                "to 3400 steps, `window_nvidia-h200_2026-12-16T0806.json`)"
             )
         else:
             facts.append(
@@ -330,9 +358,9 @@ def _layouts_table(runs: list[tuple[Path, dict[str, Any]]], window_s: float) -> 
         " instance-steps/s"
         + (
             f", every window at least {min(r['window_steps'] for _, r in picked)} steps):"
-            if all("window_steps" in r for _, r in picked)
-            else "; windows set by the target time only, so few steps from t = 0 at a large"
-            " N, where the statistics cost less: biased up, and more so for some layouts"
+            if all(window_kind(r)[0] == "settled" for _, r in picked)
+            else "; windows shorter than settled, so at a large N few steps from t = 0,"
+            " where the statistics cost less: biased up, and more so for some layouts"
             " than others, see `window_*.json`):"
         ),
         "",

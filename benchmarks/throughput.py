@@ -545,22 +545,27 @@ def _tile(ki: dict[str, np.ndarray], y0: np.ndarray, n: int, shared: bool = Fals
     return kin, np.ascontiguousarray(y0[:, idx])
 
 
-#: mesh cycles of the slowest mesh that every timed window covers (see settled_steps)
-SETTLED_CYCLES = 2
+#: periods of the slowest mesh (at the rated speed) that every timed window covers
+SETTLED_CYCLES = 3
 
 
 def settled_steps(params: Any, cycles: int = SETTLED_CYCLES) -> int:
     """Fewest RK4 steps a timed window may have: ``cycles`` periods of the slowest mesh
-    (the second planetary stage, ~29.7 Hz at the rated speed: 3371 steps of 2e-5 s).
+    at the motor's rated speed (the second planetary stage: 29.5 Hz at 1470 rpm, 1697
+    steps of 2e-5 s a period, so 5090 steps for three).
 
-    Why: every run starts at t = 0, and with the statistics on the kernel's rate falls
+    Why: every run starts at t = 0, and with the statistics on, the kernel's rate falls
     over the first several hundred steps before it settles
-    (``benchmarks/results/window_nvidia-h200_2026-12-16T0806.json``: 3.40e8 over 174
-    steps, 2.78e8 over 3400, at N = 3e5; with the statistics off 4.34e8 over either).
-    A window set only by a target wall time is short at large N and long at small N,
-    which favoured the large N; a window over whole cycles of every mesh runs every
-    statistics path (the per-cycle load-sharing flushes of both planetary stages) as
-    a study of seconds does."""
+    (``benchmarks/results/window_nvidia-h200_2026-12-16T0806.json``: at N = 3e5, 3.40e8
+    over 174 steps and 2.78e8 over 3400; with the statistics off, 4.34e8 over either).
+    The fall comes from the per-mesh-cycle load-sharing flush (window T0840). A
+    stage's first flush comes at its *second* cycle end, because the first only starts
+    the count. Three periods therefore bring every instance that runs at >= 2/3 of the
+    rated speed through a flush of both planetary stages, as a study of seconds does.
+    Two periods (3394 steps, the definition of T0835) did that for only 450 of the
+    1024 benchmark instances (their speeds span 1427-1491 rpm). A window set only by
+    a target wall time is short at large N and long at small N, which favoured the
+    large N."""
     from warp_scsg.kinematics import kinematics
 
     f_slowest = min(kinematics(params, params.motor.rated_speed_rpm).mesh_frequencies)
@@ -1367,6 +1372,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "n_state": 141,
         "window_steps": window,
         "window_simulated_s": window * dt,
+        "window_settled": window >= settled_steps(params),
     }
     rec.section("kernel_op_counts", kernel_op_counts, model, "fp32")
     cold = None
@@ -1527,13 +1533,14 @@ def _parser() -> argparse.ArgumentParser:
         "--jax-sparse-sizes", help="sizes of the sparse JAX formulation (default: >= 1e4)"
     )
     ap.add_argument("--out", default="benchmarks/results", help="folder of the JSON ('' none)")
-    ap.add_argument("--budget", type=float, default=330.0, help="seconds for the whole run")
+    # settled windows (5091 steps) take JAX ~100 s at N = 1e6 on an H200
+    ap.add_argument("--budget", type=float, default=420.0, help="seconds for the whole run")
     ap.add_argument("--target-seconds", type=float, default=1.0, help="timed run length")
     ap.add_argument(
         "--window-steps",
         type=int,
-        help="fewest steps of every timed window (default: two periods of the slowest mesh, "
-        "see settled_steps)",
+        help="fewest steps of every timed window (default: three periods of the slowest "
+        "mesh, see settled_steps; a shorter window is recorded as not settled)",
     )
     ap.add_argument(
         "--layout",

@@ -35,7 +35,9 @@ from benchmarks.throughput import _pool, _tile, environment, slug
 EDITS = {
     "noflush": (
         r"^(\s*)if cyc != (.+):$",
-        r"\1if cyc != \2 and step < 0:",
+        # t, not the step counter: the statistics functions of stats_shared layouts
+        # take t but not step
+        r"\1if cyc != \2 and t < wp.float64(0.0):",
         "the mesh-cycle boundaries of the load sharing (no cycle ends, no flush of the "
         "per-cycle maxima); the per-step maxima stay",
     ),
@@ -77,6 +79,8 @@ def edited_integrator(text: str, spec: Any, device: str) -> tuple[Any, dict[str,
     rk4._MODULES[key] = mod
     try:
         integ = rk4.BatchedRK4(spec, "fp32", device, **v)
+        if integ.module is not mod:
+            raise RuntimeError(f"{text}: the integrator did not load the edited module")
     finally:
         if before is None:
             rk4._MODULES.pop(key, None)

@@ -13,6 +13,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+import warp_scsg as ws  # noqa: E402
 from benchmarks import cpu_peers, readme_table, throughput  # noqa: E402
 
 
@@ -103,6 +104,10 @@ def test_throughput_cli_cpu_and_table(tmp_path):
     assert res["jax_agreement"].get("ok") is True, res["jax_agreement"]
     assert "error" not in res["jax_sweep"], res["jax_sweep"]
     assert res["jax_sweep"]["rows"][0]["instance_steps_per_s"] > 0, res["jax_sweep"]
+    # JAX is timed over the settled window too
+    window = res["model"]["window_steps"]
+    assert res["model"]["window_settled"] and window == throughput.settled_steps(ws.load_params())
+    assert all(r["steps"] >= window for r in res["jax_sweep"]["rows"])
     text = readme_table.render(None, (files[0], res))
     assert "| path | device |" in text and "NumPy RK4" in text
 
@@ -134,6 +139,12 @@ def test_gpu_sections_survive_on_cpu(tmp_path):
     # --no-jax: no JAX section is run or recorded
     assert "jax_sweep" not in res and "jax_agreement" not in res
     assert res["warp_gpu_sweep"]["rows"][0]["ok"] == 2
+    # every timed window of the run is at least the settled one
+    window = res["model"]["window_steps"]
+    assert res["model"]["window_settled"] and window >= 5000
+    assert all(r["steps"] >= window for r in res["warp_gpu_sweep"]["rows"])
+    ev = res["bound_evidence"]
+    assert all(ev[k]["steps"] >= window for k in ("baseline", "statistics_off", "inputs_shared"))
     assert res["ceilings"]["fp32_fma_flops_per_s"] > 0
     assert res["e2e_study"]["returncode"] == 0, res["e2e_study"]
     assert res["e2e_study"]["n_instances"] == 5
@@ -160,6 +171,9 @@ def test_layouts_on_cpu(tmp_path, monkeypatch):
     assert agree["status_equal"] and agree["cycles_equal"]
     assert max(agree[k] for k in ("acc_mesh", "acc_scalar", "acc_lsc", "state")) < 1e-6
     off = gather["rates_stats_off"][0]
+    assert res["window_settled"] and res["window_steps"] >= 5000
+    assert all(r["steps"] >= res["window_steps"] for v in res["variants"] for r in v["rates"])
+    assert off["steps"] >= res["window_steps"]
     assert off["stats"] is False and off["ok"] == 40
     # the winner as --layout flags for benchmarks.throughput: one of the two timed
     best = layouts.best_flags(next(tmp_path.glob("layouts_*.json")), 40)
@@ -199,15 +213,15 @@ def test_best_flags_skips_what_layout_flags_cannot_express(tmp_path):
 
 
 def test_settled_window_covers_the_slowest_mesh(params, model):
-    """Every timed window covers two periods of the slowest mesh, and warp_rate keeps to
-    at least that many steps however short its target time."""
+    """Every timed window covers three periods of the slowest mesh at the rated speed,
+    and warp_rate keeps to at least ``min_steps`` however short its target time."""
     from warp_scsg.kinematics import kinematics
 
     steps = throughput.settled_steps(params)
     f = kinematics(params, params.motor.rated_speed_rpm).mesh_frequencies
     assert min(f) == f[3]  # the second planetary stage
     period_steps = 1.0 / f[3] / params.simulation.dt
-    assert 2 * period_steps <= steps < 2 * period_steps + 1
+    assert 3 * period_steps <= steps < 3 * period_steps + 1
     integ, _ = throughput.load_kernel(model, "fp32", "cpu")
     ki, y0, _ = throughput._pool(model, params, 3)
     row = throughput.warp_rate(
@@ -238,6 +252,9 @@ def test_window_edit_removes_the_cycle_flushes(params, model, tmp_path, monkeypa
     assert v == v2 and "@noflush (2 lines)" in label
     assert (flushes(plain)[0] >= 1).all()  # stage 3 (172 Hz) ends a cycle by 700 steps
     assert (flushes(edited) == 0).all()
+    # stats_shared layouts update the statistics in functions without the step counter
+    shared, _, label = window.edited_integrator("4::stats@noflush", spec, "cpu")
+    assert "@noflush" in label and (flushes(shared) == 0).all()
     # the edited module was registered only while its integrator was built
     again = rk4.BatchedRK4(spec, "fp32", "cpu", **v)
     assert again.module is plain.module and again.module is not edited.module
@@ -249,3 +266,20 @@ def test_window_edit_removes_the_cycle_flushes(params, model, tmp_path, monkeypa
     assert {r["statistics"] for r in rows} == {"stats_from_0", "stats_from_half", "stats_off"}
     assert [r["window_step"] for r in rows] == [0, 10, 20]
     assert all(r["ok"] == 3 for r in rows) and "noflush" in res["edits"]
+
+
+def test_settled_window_flushes_stage_4_in_every_instance(params, model):
+    """In settled_steps steps every pool instance (1427-1491 rpm) has ended a stage-4
+    mesh cycle after the one that started its count, so its load sharing was flushed;
+    in two periods of the rated speed (the first definition) many had not."""
+    integ, _ = throughput.load_kernel(model, "fp32", "cpu")
+    ki, y0, _ = throughput._pool(model, params, 256)
+    dt = params.simulation.dt
+
+    def stage4_flushes(steps):
+        run = integ.run(ki, y0, dt=dt, n_steps=steps, window_step=0, divergence=1e-3)
+        assert (run.status == 0).all()
+        return run.acc_cycle[5]
+
+    assert (stage4_flushes(throughput.settled_steps(params)) >= 1).all()
+    assert (stage4_flushes(throughput.settled_steps(params, cycles=2)) == 0).any()

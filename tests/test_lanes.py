@@ -341,3 +341,19 @@ def test_lane_defaults_refuse_what_no_layout_can_be(monkeypatch):
         monkeypatch.setenv(LANE_DEFAULTS_ENV, bad)
         with pytest.raises(ValueError, match=msg):
             lane_defaults()
+
+
+@pytest.mark.parametrize("layout", ["default", "gather", "stats"])
+def test_load_sharing_flushes_of_both_stages_agree(params, layout):
+    """Over 0.102 s (three periods of the stage-4 mesh) both planetary stages end mesh
+    cycles and flush their load sharing; the flush (its entries read at once, then
+    written) gives the same LSC statistics in 4 lanes as in one thread (fp64)."""
+    inputs = varied_inputs(params, 4, seed=3)
+    kw = dict(device="cpu", precision="fp64", duration=0.1018, dt=2e-5, window_start=0.0)
+    one = ws.simulate(params, inputs, lanes=1, **kw)
+    four = ws.simulate(params, inputs, lanes=4, layout_options=LAYOUTS[layout], **kw)
+    cycles = np.asarray(one.stats["n_cycles"])
+    assert cycles.shape == (4, 2) and (cycles[:, 0] >= 10).all() and (cycles[:, 1] >= 1).all()
+    assert np.array_equal(np.asarray(four.stats["n_cycles"]), cycles)
+    for k in ("H_sp", "H_rp", "H_sp_mean", "H_rp_mean"):
+        np.testing.assert_allclose(four.stats[k], one.stats[k], rtol=1e-10, err_msg=k)

@@ -32,31 +32,44 @@ def test_splice_replaces_only_the_marked_block():
 
 def test_a_settled_run_is_the_cards_table_run(tmp_path):
     """Of one card's runs, one timed over settled windows is shown before a newer one
-    timed without them, and the table says which kind of window it shows."""
+    timed over shorter windows or none, the package's own kernel before a run with its
+    lane defaults replaced, and the table says which kind of window it shows."""
     from benchmarks import readme_table
 
-    def run(name, date, window):
+    def run(hhmm, steps=None, settled=None, override=None):
+        model = {"dt": 2e-5}
+        if steps is not None:
+            model.update(window_steps=steps, window_simulated_s=steps * 2e-5)
+        if settled is not None:
+            model["window_settled"] = settled
         r = {
             "kind": "gpu",
-            "environment": {"date": date, "nvidia_smi": {"name": "NVIDIA H100 80GB HBM3"}},
-            "summary": {"speedup_vs_jax_at_best": 1.0},
-            "model": {
-                "dt": 2e-5,
-                **({"window_steps": 3371, "window_simulated_s": 0.06742} if window else {}),
+            "environment": {
+                "date": f"2026-12-16T{hhmm[:2]}:{hhmm[2:]}",
+                "nvidia_smi": {"name": "NVIDIA H100 80GB HBM3"},
             },
+            "summary": {"speedup_vs_jax_at_best": 1.0, "warp_best": {"n": 1}},
+            "model": model,
+            **({"lane_defaults_override": override} if override else {}),
         }
-        (tmp_path / name).write_text(json.dumps(r))
+        path = tmp_path / f"throughput_a_2026-12-16T{hhmm}.json"
+        path.write_text(json.dumps(r))
+        return path, r
 
-    run("throughput_a_2026-12-16T0900.json", "2026-12-16T09:00", window=True)
-    run("throughput_a_2026-12-16T1000.json", "2026-12-16T10:00", window=False)
-    (picked,) = readme_table.latest_gpu_per_card(tmp_path)
-    assert picked[0].name.endswith("T0900.json")
-    assert "at least 3371 steps" in readme_table.render(picked, None)
-    run("throughput_a_2026-12-16T1100.json", "2026-12-16T11:00", window=True)
-    (picked,) = readme_table.latest_gpu_per_card(tmp_path)
-    assert picked[0].name.endswith("T1100.json")
-    only_short = (
-        tmp_path / "x.json",
-        json.loads((tmp_path / "throughput_a_2026-12-16T1000.json").read_text()),
-    )
-    assert "biased up" in readme_table.render(only_short, None)
+    def picked():
+        (p,) = readme_table.latest_gpu_per_card(tmp_path)
+        return p[0].name[-9:-5]
+
+    settled = run("0900", 5090, True)
+    run("1000")  # newer, target-time windows
+    run("1010", 50, False)  # newer, a fixed minimum that is too short
+    run("1020", 3394)  # newer, fixed minimum of a file before window_settled: short
+    assert picked() == "0900"
+    assert "at least 5090 steps" in readme_table.render(settled, None)
+    run("1100", 5090, True, override='{"stats_gather": true}')
+    assert picked() == "0900"  # the package's own kernel first
+    run("1200", 5200, True)
+    assert picked() == "1200"
+    text = readme_table.render(run("1300", 50, False), None)
+    assert "may be biased up" in text and "fewer than the" in text
+    assert "short windows: biased up" in readme_table.render(run("1400"), None)
