@@ -13,6 +13,7 @@ import dataclasses
 import importlib.util
 import json
 import os
+import re
 import sys
 import tempfile
 import time
@@ -75,17 +76,37 @@ class DeviceUnavailableError(RuntimeError):
     """A CUDA device was asked for where Warp sees none (or not that one)."""
 
 
-def resolve_device(device: str = "auto") -> str:
-    """ "auto" -> the first CUDA device if there is one, else "cpu"."""
-    wp = _wp()
-    if device == "auto":
-        return "cuda:0" if wp.get_cuda_device_count() > 0 else "cpu"
-    if device.startswith("cuda") and wp.get_cuda_device_count() == 0:
-        raise DeviceUnavailableError(
-            f"device {device!r} requested but no CUDA device is available (use cpu or auto)"
-        )
-    if device not in ("cpu",) and not device.startswith("cuda"):
+#: the device names the kernels run on ("cuda" alone: Warp's default CUDA device)
+DEVICE_NAME = re.compile(r"^(auto|cpu|cuda(:\d+)?)$")
+
+
+def check_device_name(device: str) -> str:
+    """``device`` when it is a name of :data:`DEVICE_NAME` (no device is queried), else
+    a ValueError naming it."""
+    if not isinstance(device, str) or not DEVICE_NAME.match(device):
         raise ValueError(f"unknown device {device!r} (use 'auto', 'cpu' or 'cuda:N')")
+    return device
+
+
+def resolve_device(device: str = "auto") -> str:
+    """ "auto" -> the first CUDA device if there is one, else "cpu"; a CUDA device that
+    is not there is a :class:`DeviceUnavailableError`, a malformed name a ValueError."""
+    check_device_name(device)
+    wp = _wp()
+    n_cuda = wp.get_cuda_device_count()
+    if device == "auto":
+        return "cuda:0" if n_cuda > 0 else "cpu"
+    if device.startswith("cuda"):
+        if n_cuda == 0:
+            raise DeviceUnavailableError(
+                f"device {device!r} requested but no CUDA device is available (use cpu or auto)"
+            )
+        index = int(device.partition(":")[2] or 0)
+        if index >= n_cuda:
+            raise DeviceUnavailableError(
+                f"device {device!r} requested but there are only {n_cuda} CUDA devices "
+                f"(cuda:0 to cuda:{n_cuda - 1})"
+            )
     return device
 
 

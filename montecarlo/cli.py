@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -101,14 +100,18 @@ def _load(study_arg: str | None, instances: int | None) -> Any:
 
 
 #: what --device may name
-_DEVICE = re.compile(r"^(auto|cpu|numpy|cuda(:\d+)?)$")
-
-
 def _run_opts(args: argparse.Namespace) -> dict[str, Any]:
     """The runner's options from the command line, refused here when out of range (a
     typo must not start a study or end as an internal error)."""
-    if args.device is not None and not _DEVICE.match(args.device):
-        raise StudyError(f"--device: use auto, cpu, numpy or cuda:N, got {args.device!r}")
+    if args.device is not None:
+        from warp_scsg.simulate import check_device_name
+
+        try:
+            check_device_name(args.device)
+        except ValueError:
+            raise StudyError(
+                f"--device: use auto, cpu, numpy or cuda:N, got {args.device!r}"
+            ) from None
     if args.workers is not None and args.workers < 1:
         raise StudyError(f"--workers: must be >= 1, got {args.workers}")
     if args.batch_size is not None and args.batch_size < 0:

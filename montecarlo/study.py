@@ -593,12 +593,14 @@ def _index_list(t: _Table, key: str) -> tuple[int, ...]:
 
 
 def _parse_device(where: str, v: str) -> str:
-    if v in DEVICES_FIXED:
-        return v
-    if v.startswith("cuda:"):
-        rest = v[5:]
-        if rest.isdigit() and len(rest) <= 3:
-            return v
+    """A device name as the package defines them (``warp_scsg.simulate.check_device_name``);
+    whether that device is there is asked when the study runs."""
+    from warp_scsg.simulate import check_device_name
+
+    try:
+        return check_device_name(v)
+    except ValueError:
+        pass
     raise _fail(
         where,
         f"must be auto, cpu, numpy, cuda or cuda:N; got {_short(v)}" + _suggest(v, DEVICES_FIXED),

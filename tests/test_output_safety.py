@@ -222,3 +222,36 @@ def test_simulate_refuses_a_symbolic_link(tmp_path):
     rc, err = _simulate(link, "--overwrite")
     assert rc == 2 and "symbolic link" in err, err
     assert json.loads((real / ".zattrs").read_text())["kind"] == SIMULATION_KIND
+
+
+@pytest.mark.parametrize("bad", ["cudafoo", "cuda:", "cuda:x", "CPU", " cpu", "gpu", "cuda:-1"])
+def test_one_definition_of_device_names(tmp_path, bad):
+    """The API, the simulate command and the study command refuse the same malformed
+    device names, each naming it, before any work (they were checked twice before)."""
+    from warp_scsg.simulate import check_device_name, resolve_device
+
+    with pytest.raises(ValueError, match=repr(bad).replace("(", r"\(")):
+        check_device_name(bad)
+    with pytest.raises(ValueError, match="unknown device"):
+        resolve_device(bad)
+    rc, err = _simulate(tmp_path / "s.zarr", "--device", bad)
+    assert rc == 2 and "unknown device" in err, err
+    out = tmp_path / "st"
+    rc, err = _main(["study", "run", "--instances", "1", "--out", str(out), "--device", bad])
+    assert rc == 2 and "--device: use auto, cpu, numpy or cuda:N" in err, err
+    assert not out.exists()
+
+
+def test_good_device_names_and_a_cuda_index_that_is_not_there(monkeypatch):
+    import warp as wp
+
+    from warp_scsg.kernels.rk4 import DeviceUnavailableError
+    from warp_scsg.simulate import check_device_name, resolve_device
+
+    for name in ("auto", "cpu", "numpy", "cuda", "cuda:0", "cuda:12"):
+        assert check_device_name(name) == name
+    assert resolve_device("cpu") == "cpu" and resolve_device("numpy") == "numpy"
+    monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 2)
+    assert resolve_device("cuda:1") == "cuda:1"
+    with pytest.raises(DeviceUnavailableError, match=r"only 2 CUDA devices \(cuda:0 to cuda:1\)"):
+        resolve_device("cuda:2")

@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from .kernels.codegen import KernelSpec
 
 __all__ = [
+    "check_device_name",
     "resolve_device",
     "device_free_bytes",
     "source_fingerprint",
@@ -64,8 +65,25 @@ class SimulationResult:
     final_state: np.ndarray | None = None  #: (n, 141)
 
 
+def check_device_name(device: str) -> str:
+    """``device`` when it is a device name the package accepts ("auto", "cpu", "numpy",
+    "cuda" or "cuda:N"; no device is queried), else a ValueError naming it. The one
+    definition of those names: the kernels' (``kernels.rk4.DEVICE_NAME``) and "numpy"."""
+    from .kernels.rk4 import check_device_name as _check
+
+    if device == "numpy":
+        return device
+    try:
+        return _check(device)
+    except ValueError:
+        raise ValueError(
+            f"unknown device {device!r} (use 'auto', 'cpu', 'numpy' or 'cuda:N')"
+        ) from None
+
+
 def resolve_device(device: str = "auto") -> str:
     """Concrete device: "numpy", "cpu" or "cuda:N" ("auto": first CUDA device, else CPU)."""
+    check_device_name(device)
     if device == "numpy":
         return "numpy"
     from .kernels.rk4 import resolve_device as _resolve
