@@ -99,7 +99,6 @@ def _load(study_arg: str | None, instances: int | None) -> Any:
     return st
 
 
-#: what --device may name
 def _run_opts(args: argparse.Namespace) -> dict[str, Any]:
     """The runner's options from the command line, refused here when out of range (a
     typo must not start a study or end as an internal error)."""
