@@ -7,7 +7,7 @@ several step counts, with the statistics on from step 0, on from half-way, and o
 so that a dependence of the rate on the simulated span is seen rather than guessed.
 
     python -m benchmarks.window --out "$OUT" --variants 4 4::ys+ga+np \
-        --sizes 3e5,1e6 --steps 174,580,1700,3400
+        --sizes 3e5,1e6 --steps 174,580,1700,5090
 
 Variants are written as in ``benchmarks.layouts``; ``VARIANT@EDIT`` (diagnosis only)
 times the layout's kernel with a source edit of ``EDITS`` applied, e.g.
@@ -134,7 +134,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", nargs="+", default=["4"])
     ap.add_argument("--sizes", default="300000,1000000")
-    ap.add_argument("--steps", default="174,580,1700,3400")
+    ap.add_argument("--steps", default="174,580,1700,5090")
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--out", default="")
     ap.add_argument("--precompile", action="store_true", help="only build the sm_90 binaries")
