@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.readme_table import layout_label
-from benchmarks.throughput import _pool, _wp, environment, settled_steps, slug, warp_rate
+from benchmarks.throughput import _pool, _wp, environment, slug, timing_window, warp_rate
 
 #: statistics compared between layouts (relative to their scale over the pool)
 _STATS = ("acc_mesh", "acc_scalar", "acc_lsc", "state")
@@ -140,12 +140,14 @@ def agreement(base: Any, other: Any) -> dict[str, float]:
     return out
 
 
-def _save(res: dict[str, Any], out: str) -> Path | None:
+def save_stamped(res: dict[str, Any], out: str, prefix: str = "layouts") -> Path | None:
+    """Write ``res`` atomically to ``out/<prefix>_<card>_<date>THHMM.json`` (one file per
+    run; ``out`` '' writes nothing) and return the path."""
     if not out:
         return None
     name = res["environment"].get("nvidia_smi", {}).get("name") or "gpu"
     stamp = res["date"][:16].replace(":", "")  # one file per run: 2026-12-13T0614
-    path = Path(out) / f"layouts_{slug(str(name))}_{stamp}.json"
+    path = Path(out) / f"{prefix}_{slug(str(name))}_{stamp}.json"
     os.makedirs(out, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(res, indent=1, default=str))
@@ -203,17 +205,15 @@ def main() -> None:
         return
     dt = params.simulation.dt
     div = params.simulation.divergence_deflection
-    window = a.window_steps if a.window_steps is not None else settled_steps(params)
-    if window < 1:
-        raise SystemExit(f"--window-steps must be at least 1, not {window}")
+    win = timing_window(params, a.window_steps)
+    window = win["window_steps"]
     res: dict[str, Any] = {
         "issue": 7,
         "what": "thread layouts of the fused RK4 kernel (fp32, full model, statistics on)",
         "date": _dt.datetime.now(_dt.UTC).isoformat(),
         "environment": environment(True, a.device),
         "dt": dt,
-        "window_steps": window,
-        "window_settled": window >= settled_steps(params),
+        **win,
         "variants": [],
     }
     ki, y0, _ = _pool(model, params)
@@ -246,44 +246,31 @@ def main() -> None:
         if base_run is None:
             base_run = run
         row["agreement_vs_first"] = agreement(base_run, run)
-        row["rates"] = []
-        for n in sizes:
-            r = warp_rate(
-                integ,
-                ki,
-                y0,
-                n,
-                dt=dt,
-                divergence=div,
-                target_s=a.target_seconds,
-                min_steps=window,
-            )
-            row["rates"].append(r)
-            print(
-                f"{layout_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} inst-steps/s",
-                flush=True,
-            )
-        row["rates_stats_off"] = []
-        for n in off_sizes:
-            r = warp_rate(
-                integ,
-                ki,
-                y0,
-                n,
-                dt=dt,
-                divergence=div,
-                target_s=a.target_seconds,
-                min_steps=window,
-                stats=False,
-            )
-            row["rates_stats_off"].append(r)
-            print(
-                f"{layout_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} "
-                "inst-steps/s, statistics off",
-                flush=True,
-            )
+        for key, ns, stats, note in (
+            ("rates", sizes, True, ""),
+            ("rates_stats_off", off_sizes, False, ", statistics off"),
+        ):
+            row[key] = []
+            for n in ns:
+                r = warp_rate(
+                    integ,
+                    ki,
+                    y0,
+                    n,
+                    dt=dt,
+                    divergence=div,
+                    target_s=a.target_seconds,
+                    min_steps=window,
+                    stats=stats,
+                )
+                row[key].append(r)
+                print(
+                    f"{layout_label(v):34s} N={n:>8d} {r['instance_steps_per_s']:.3e} "
+                    f"inst-steps/s{note}",
+                    flush=True,
+                )
         res["variants"].append(row)
-        _save(res, a.out)  # after every layout: a call cut short keeps what it measured
+        save_stamped(res, a.out)  # after every layout: a call cut short keeps what it measured
         del integ
     print()
     print(f"{'layout':34s} {'regs':>5s} {'local B':>8s} " + " ".join(f"{n:>10d}" for n in sizes))
@@ -295,7 +282,7 @@ def main() -> None:
             f"{p.get('local_memory_size', '?'):>8} {rates}"
         )
         print("   agreement vs first:", row["agreement_vs_first"])
-    path = _save(res, a.out)
+    path = save_stamped(res, a.out)
     if path:
         print("wrote", path)
 

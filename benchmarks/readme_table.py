@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import functools
 import json
 import os
 from pathlib import Path
@@ -71,15 +72,22 @@ def _rank(r: dict[str, Any]) -> tuple[int, bool, str]:
     return (order, not r.get("lane_defaults_override"), _date(r))
 
 
+@functools.cache
+def _settled_now() -> int:
+    """:func:`benchmarks.throughput.settled_steps` of the shipped parameters (read once:
+    every run and layouts call in a table is judged against it)."""
+    import warp_scsg as ws
+    from benchmarks.throughput import settled_steps
+
+    return settled_steps(ws.load_params())
+
+
 def window_kind(m: dict[str, Any]) -> tuple[str, int | None, int]:
     """How a run's (or layouts call's) record ``m`` timed its windows: ('settled' | 'short'
     | 'none', its fewest steps or None, the settled count now). 'short': a fixed minimum
     below :func:`benchmarks.throughput.settled_steps` (files before ``window_settled``
     are judged against today's definition); 'none': set by the target time only."""
-    import warp_scsg as ws
-    from benchmarks.throughput import settled_steps
-
-    need = settled_steps(ws.load_params())
+    need = _settled_now()
     steps = m.get("window_steps")
     if steps is None:
         return "none", None, need

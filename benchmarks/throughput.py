@@ -572,6 +572,16 @@ def settled_steps(params: Any, cycles: int = SETTLED_CYCLES) -> int:
     return int(np.ceil(cycles / f_slowest / params.simulation.dt))
 
 
+def timing_window(params: Any, requested: int | None) -> dict[str, Any]:
+    """The fewest steps of every timed window: ``requested`` (``--window-steps``) or
+    :func:`settled_steps`, and whether it is settled; refused below one step."""
+    settled = settled_steps(params)
+    steps = settled if requested is None else requested
+    if steps < 1:
+        raise SystemExit(f"--window-steps must be at least 1, not {steps}")
+    return {"window_steps": steps, "window_settled": steps >= settled}
+
+
 def warp_rate(
     integ: Any,
     ki: dict[str, np.ndarray],
@@ -1363,16 +1373,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     dt = params.simulation.dt
     div = params.simulation.divergence_deflection
     # every timed window (Warp and JAX) covers whole cycles of the slowest mesh
-    window = args.window_steps if args.window_steps is not None else settled_steps(params)
-    if window < 1:
-        raise SystemExit(f"--window-steps must be at least 1, not {window}")
+    win = timing_window(params, args.window_steps)
+    window = win["window_steps"]
     rec.res["model"] = {
         "dt": dt,
         "duration": params.simulation.duration,
         "n_state": 141,
-        "window_steps": window,
+        **win,
         "window_simulated_s": window * dt,
-        "window_settled": window >= settled_steps(params),
     }
     rec.section("kernel_op_counts", kernel_op_counts, model, "fp32")
     cold = None

@@ -19,16 +19,13 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
-import os
 import re
 import time
-from pathlib import Path
 from typing import Any
 
-from benchmarks.layouts import _resolved, _variant
+from benchmarks.layouts import _resolved, _variant, save_stamped
 from benchmarks.readme_table import layout_label
-from benchmarks.throughput import _pool, _tile, environment, slug
+from benchmarks.throughput import _pool, _tile, environment
 
 #: source edits for diagnosis: name -> (pattern, replacement, what it removes); never
 #: used by the product, only to locate where the time goes
@@ -187,24 +184,11 @@ def main() -> None:
                         flush=True,
                     )
         res["variants"].append(row)
-        _save(res, a.out)
+        save_stamped(res, a.out, "window")
         del integ
-    path = _save(res, a.out)
+    path = save_stamped(res, a.out, "window")
     if path:
         print("wrote", path)
-
-
-def _save(res: dict[str, Any], out: str) -> Path | None:
-    if not out:
-        return None
-    name = res["environment"].get("nvidia_smi", {}).get("name") or "gpu"
-    stamp = res["date"][:16].replace(":", "")
-    path = Path(out) / f"window_{slug(str(name))}_{stamp}.json"
-    os.makedirs(out, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(res, indent=1, default=str))
-    os.replace(tmp, path)
-    return path
 
 
 if __name__ == "__main__":
