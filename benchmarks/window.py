@@ -38,6 +38,13 @@ EDITS = {
         "the mesh-cycle boundaries of the load sharing (no cycle ends, no flush of the "
         "per-cycle maxima); the per-step maxima stay",
     ),
+    "assignexc": (
+        r"^(\s*)publish_B\(TB, (excitation_base\(.*\)), tid\)$",
+        r"\1wp.tile_assign(TB, wp.tile(\2), offset=(0, 0))",
+        "the native publish of the per-step excitation tile (native_publish layouts): "
+        "written by wp.tile_assign instead; NVRTC compiles 4::stats+np in 108 s with "
+        "every exchange native and in 30 s with this one assigned (2-core CPU)",
+    ),
 }
 
 

@@ -23,6 +23,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from warp_scsg.simulate import LAYOUT_PRESETS
+
 from .study import StudyError, one_line
 
 __all__ = ["register", "main", "check_file"]
@@ -156,7 +158,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_study
 
     st = _load(args.study, args.instances)
-    rep = run_study(st, args.out, **_run_opts(args))
+    rep = run_study(st, args.out, layout=args.layout, **_run_opts(args))
     return _report_run(rep, not args.no_summary)
 
 
@@ -291,6 +293,12 @@ def register(subparsers: Any) -> None:
     run.add_argument("--out", required=True, help="store directory to create")
     run.add_argument(
         "--instances", type=int, help="override study.instances_per_point (the size knob)"
+    )
+    run.add_argument(
+        "--layout",
+        choices=tuple(LAYOUT_PRESETS),
+        help="GPU kernel layout (default: the study's simulation.layout): 'throughput' runs "
+        "~26 %% faster but compiles for minutes, not seconds (docs/gpu.md)",
     )
     _add_run_options(run)
     run.set_defaults(func=cmd_run)

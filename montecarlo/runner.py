@@ -201,6 +201,7 @@ def _simulate_kwargs(
         window_start=sim.window_start,
         device=device,
         precision=precision,
+        layout=sim.layout,
     )
     if device == "cpu":
         kw["cpu_workers"] = cpu_workers  # None: every core
@@ -581,10 +582,13 @@ def run_study(
     break_lock: bool = False,
     target_batch_seconds: float = 30.0,
     max_batches: int | None = None,
+    layout: str | None = None,
 ) -> RunReport:
     """Run a study (a :class:`Study` or a path to its TOML file) into a new store ``out``.
 
-    ``device``, ``precision``, ``batch_size`` override the study's settings;
+    ``device``, ``precision``, ``batch_size`` override the study's settings; ``layout``
+    (a name of ``warp_scsg.simulate.LAYOUT_PRESETS``) replaces ``simulation.layout`` in
+    the study the store records, so that a resume runs the same kernel;
     ``cpu_workers`` is the number of processes on the Warp CPU path (None: all
     cores). ``max_batches`` stops after that many batches (the store can be
     resumed). Raises :class:`StudyError` for a bad study, :class:`StoreError`
@@ -592,6 +596,8 @@ def run_study(
     """
     t0 = time.perf_counter()
     st = _as_study(study)
+    if layout is not None and layout != st.simulation.layout:
+        st = st.replace(**{"simulation.layout": layout})
     _require_store_packages()
     if st.sampling.method == "saltelli":
         try:

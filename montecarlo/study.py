@@ -24,6 +24,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from warp_scsg.simulate import LAYOUT_PRESETS
+
 from .distributions import USER_KINDS, Distribution, DistributionError
 from .iso1328 import GRADES
 from .names import MEMBER_NAMES, PLANET_ALIASES
@@ -314,6 +316,10 @@ class SimulationSpec:
     precision: str = "fp32"
     batch_size: int = 0  #: instances per launch; 0 = sized to the device
     history: HistorySpec | None = None
+    #: the GPU kernel's lane layout, a name of ``warp_scsg.simulate.LAYOUT_PRESETS``:
+    #: "default" compiles in seconds, "throughput" runs ~26 % faster after minutes of
+    #: compiling; the same numbers either way
+    layout: str = "default"
 
 
 @dataclass(frozen=True)
@@ -475,6 +481,8 @@ class Study:
             f"precision = {_toml_str(sim.precision)}",
             f"batch_size = {sim.batch_size}",
         ]
+        if sim.layout != "default":  # written only when set: older study texts stay as they were
+            lines.append(f"layout = {_toml_str(sim.layout)}")
         if sim.history is not None:
             lines += [
                 "",
@@ -559,7 +567,16 @@ _STUDY_KEYS = (
 )
 _SAMPLING_KEYS = ("method", "scramble", "common_random_numbers")
 _SWEEP_KEYS = ("traction_speed", "coal_hardness")
-_SIM_KEYS = ("duration", "dt", "window_start", "device", "precision", "batch_size", "history")
+_SIM_KEYS = (
+    "duration",
+    "dt",
+    "window_start",
+    "device",
+    "precision",
+    "batch_size",
+    "history",
+    "layout",
+)
 _HIST_KEYS = ("instances", "samples", "every")
 _TOL_KEYS = (
     "grade",
@@ -797,6 +814,7 @@ def _parse(data: dict[str, Any], source_text: str, source_dir: str | None) -> St
             precision=si.string("precision", "fp32", choices=PRECISIONS),
             batch_size=si.integer("batch_size", 0, lo=0, hi=10_000_000),
             history=hist,
+            layout=si.string("layout", "default", choices=tuple(LAYOUT_PRESETS)),
         )
 
     tol = None

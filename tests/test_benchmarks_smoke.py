@@ -8,6 +8,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -266,6 +267,33 @@ def test_window_edit_removes_the_cycle_flushes(params, model, tmp_path, monkeypa
     assert {r["statistics"] for r in rows} == {"stats_from_0", "stats_from_half", "stats_off"}
     assert [r["window_step"] for r in rows] == [0, 10, 20]
     assert all(r["ok"] == 3 for r in rows) and "noflush" in res["edits"]
+
+
+def test_window_assignexc_edit_is_the_plain_layouts_line(model):
+    """benchmarks.window's 'assignexc' edit turns exactly the per-step excitation
+    publish of a native_publish layout back into the tile_assign of the plain layouts
+    (word for word), and matches nothing where there is no native publish."""
+    import re
+
+    from benchmarks import window
+    from benchmarks.layouts import _resolved, _variant
+    from warp_scsg.kernels import rk4
+    from warp_scsg.simulate import kernel_spec
+
+    spec = kernel_spec(model)
+    pattern, repl, _ = window.EDITS["assignexc"]
+
+    def source(text):
+        return rk4.KernelLayout(**_resolved(_variant(text))).source(spec, "fp32")
+
+    edited, count = re.subn(pattern, repl, source("4::stats+np"), flags=re.M)
+    assert count == 1
+    line = next(x for x in edited.splitlines() if "excitation_base(lane, t, rpm0)" in x)
+    plain = next(x for x in source("4::stats").splitlines() if "excitation_base(lane, t" in x)
+    assert line == plain and "wp.tile_assign(TB" in line
+    assert re.subn(pattern, repl, source("4"), flags=re.M)[1] == 0
+    with pytest.raises(SystemExit, match="matched nothing"):
+        window.edited_module("4@assignexc", spec)
 
 
 def test_settled_window_flushes_stage_4_in_every_instance(params, model):

@@ -12,7 +12,7 @@ from benchmarks.jax_peer import varied_inputs
 from warp_scsg.kernels.codegen import sincos_turns_lines
 from warp_scsg.kernels.codegen_lanes import generate_lane_source, partition
 from warp_scsg.kernels.rk4 import LANE_DEFAULTS, KernelLayout, fit_shared_memory
-from warp_scsg.simulate import get_model, kernel_spec
+from warp_scsg.simulate import LAYOUT_PRESETS, get_model, kernel_spec
 
 # 37 instances: one full block of 32 and a padded one
 N = 37
@@ -69,6 +69,8 @@ LAYOUTS = {
     "gather": {"stats_gather": True, "native_publish": True, "balance": "even_elements"},
     "stats": {"stats_shared": True},
     "yshared": {"y_shared": True, "stats_shared": True, "native_publish": True},
+    # warp_scsg.simulate.LAYOUT_PRESETS: what `simulation.layout = "throughput"` runs
+    "throughput": LAYOUT_PRESETS["throughput"],
 }
 
 

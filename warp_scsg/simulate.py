@@ -40,7 +40,27 @@ __all__ = [
     "kernel_spec",
     "StepTooLargeError",
     "stability_limit",
+    "LAYOUT_PRESETS",
 ]
+
+#: named lane layouts of the GPU kernel for ``simulate(layout=...)`` and a study's
+#: ``simulation.layout``: name -> knobs over ``kernels.rk4.LANE_DEFAULTS``. Both compute
+#: the same numbers (tests/test_lanes.py); they trade compile time against speed. Measured
+#: on an H200, fp32, N = 1e6, windows of 5090 steps with the statistics on
+#: (benchmarks/results/window_nvidia-h200_2026-12-16T1021.json and T1028):
+#:
+#: - "default": 3.38e8 instance-steps/s; NVRTC compiles it in 17 s on a 2-core CPU and
+#:   28 s on the GPU host (throughput_*T1015 cold_compile), which keeps a cold 10,000-
+#:   instance study inside a minute;
+#: - "throughput": the statistics in a shared tile and native exchange stores, 4.25e8
+#:   (+26 %), but NVRTC takes 108 s on a 2-core CPU (about 3 min on the H200 host, the
+#:   T1028 call's 239 s less its timed runs). The kernel is specialised to the gearbox
+#:   parameters and cached, so this pays for long runs or repeated studies of one gearbox
+#:   (break-even about 2.5e11 instance-steps for a cold cache, ~1.6e6 instances x 3 s).
+LAYOUT_PRESETS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "throughput": {"stats_shared": True, "native_publish": True},
+}
 
 
 @dataclass(frozen=True)
@@ -258,6 +278,7 @@ def simulate(
     chunk_steps: int = 20000,
     lanes: int | None = None,
     layout_options: dict[str, Any] | None = None,
+    layout: str = "default",
 ) -> SimulationResult:
     """Run every instance of ``inputs`` and return window statistics (docs/contracts.md).
 
@@ -270,8 +291,12 @@ def simulate(
     ``layout_options``: the lane layout's other knobs, passed to
     :class:`~warp_scsg.kernels.rk4.BatchedRK4` (``max_registers``, ``balance``,
     ``rotate``, ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
-    ``native_publish``, ``shared_own``; None: its defaults).
+    ``native_publish``, ``shared_own``; None: its defaults). ``layout``: a name of
+    :data:`LAYOUT_PRESETS` whose knobs apply on a GPU with more than one lane (the
+    one-thread CPU path has none); ``layout_options`` override its knobs.
     """
+    if layout not in LAYOUT_PRESETS:
+        raise ValueError(f"layout must be one of {sorted(LAYOUT_PRESETS)}, got {layout!r}")
     sim = params.simulation
     duration = sim.duration if duration is None else float(duration)
     dt = sim.dt if dt is None else float(dt)
@@ -356,7 +381,11 @@ def simulate(
             meta=meta,
         )
     spec = kernel_spec(model)
-    integ = BatchedRK4(spec, precision, dev, lanes=lanes, **(layout_options or {}))
+    knobs = dict(layout_options or {})
+    if dev.startswith("cuda") and lanes != 1:
+        knobs = {**LAYOUT_PRESETS[layout], **knobs}
+        meta["layout_preset"] = layout
+    integ = BatchedRK4(spec, precision, dev, lanes=lanes, **knobs)
     meta["lanes"] = integ.lanes
     meta["layout"] = dataclasses.asdict(integ.layout)
     slots = np.full(n, -1, dtype=np.int32)
