@@ -1195,7 +1195,11 @@ def summarize(res: dict[str, Any]) -> dict[str, Any]:
         cold = res.get("cold_compile", {})
         load = res.get("warp_compile", {})
         if isinstance(cold, dict) and "compile_s" in cold and isinstance(load, dict):
-            extra = cold["compile_s"] - float(load.get("first_load_s", 0.0))
+            # the study ran on a warm cache (the sweep's first load filled it): a cold
+            # one adds the compile less the warm load it replaces; that load is known
+            # only where the first load was a cache hit (else nothing is subtracted)
+            warm_load = float(load["first_load_s"]) if load.get("first_load_was_cached") else 0.0
+            extra = cold["compile_s"] - warm_load
             s["e2e_wall_s_cold_cache_estimate"] = e2e["wall_s"] + max(extra, 0.0)
             s["target_e2e_met_cold_cache"] = s["e2e_wall_s_cold_cache_estimate"] < 60.0
     ops = res.get("kernel_op_counts")

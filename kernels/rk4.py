@@ -365,15 +365,27 @@ def fit_shared_memory(
     lanes: int,
     knobs: dict[str, object],
     limit: int | None,
+    defaults: dict[str, object] | None = None,
 ) -> tuple[KernelLayout, tuple[str, ...]]:
     """The layout of ``knobs`` whose tiles fit ``limit`` bytes of shared memory a block.
 
     A knob the caller set keeps its value; one left None that defaults on is turned off,
     in :data:`_SHED_ORDER`, until the tiles fit (returned: the layout and the knobs
-    turned off). ``limit`` None: no limit (the CPU). A layout that cannot be made to fit
-    raises :class:`SharedMemoryError` naming the bytes it needs and what the device
-    allows.
+    turned off). ``defaults``: knobs that stand in for :data:`LANE_DEFAULTS` where the
+    caller left None (a preset): they are defaults, so they are shed like them, and one
+    that excludes a knob the caller set gives way (a set ``stats_gather`` drops a
+    default ``stats_shared``). ``limit`` None: no limit (the CPU). A layout that cannot
+    be made to fit raises :class:`SharedMemoryError` naming the bytes it needs and what
+    the device allows.
     """
+    given = {k for k, v in knobs.items() if v is not None}
+    unknown = sorted(set(defaults or {}) - set(LANE_DEFAULTS))
+    if unknown:
+        raise ValueError(f"layout defaults: unknown knobs {unknown}; known: {list(LANE_DEFAULTS)}")
+    extra = {k: v for k, v in (defaults or {}).items() if k not in given}
+    if knobs.get("stats_gather") and extra.get("stats_shared"):
+        extra.pop("stats_shared")
+    knobs = {**knobs, **extra}
     layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
     dropped: list[str] = []
     if limit is None or lanes == 1:
@@ -381,7 +393,7 @@ def fit_shared_memory(
     for name in _SHED_ORDER:
         if layout.shared_bytes(spec, precision) <= limit:
             break
-        if knobs.get(name) is None and getattr(layout, name):
+        if name not in given and getattr(layout, name):
             knobs = {**knobs, name: False}
             layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
             dropped.append(name)
@@ -406,7 +418,9 @@ class BatchedRK4:
     ``native_publish`` are the lane layout's knobs
     (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
     CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
-    for testing.
+    for testing. ``defaults``: knobs in place of :data:`LANE_DEFAULTS` where the caller
+    leaves None (a named preset, ``warp_scsg.simulate.LAYOUT_PRESETS``), treated as
+    defaults (see :func:`fit_shared_memory`); ignored with one lane.
     """
 
     def __init__(
@@ -425,6 +439,7 @@ class BatchedRK4:
         stats_shared: bool | None = None,
         stats_gather: bool | None = None,
         native_publish: bool | None = None,
+        defaults: dict[str, object] | None = None,
     ):
         device = resolve_device(device)
         lanes_given = lanes is not None
@@ -458,7 +473,7 @@ class BatchedRK4:
         self.dropped_knobs: tuple[str, ...] = ()
         try:
             self.layout, self.dropped_knobs = fit_shared_memory(
-                spec, precision, lanes, knobs, limit
+                spec, precision, lanes, knobs, limit, defaults if lanes > 1 else None
             )
         except SharedMemoryError as exc:
             if lanes_given or any(v is not None for k, v in knobs.items() if k != "shared_own"):

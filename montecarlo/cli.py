@@ -129,6 +129,7 @@ def _run_opts(args: argparse.Namespace) -> dict[str, Any]:
         progress=not args.no_progress,
         break_lock=args.break_lock,
         max_batches=args.max_batches,
+        layout=args.layout,
     )
 
 
@@ -158,7 +159,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_study
 
     st = _load(args.study, args.instances)
-    rep = run_study(st, args.out, layout=args.layout, **_run_opts(args))
+    rep = run_study(st, args.out, **_run_opts(args))
     return _report_run(rep, not args.no_summary)
 
 
@@ -274,6 +275,12 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-summary", action="store_true", help="do not print the summary")
     p.add_argument(
+        "--layout",
+        choices=tuple(LAYOUT_PRESETS),
+        help="GPU kernel layout (default: the study's simulation.layout): 'throughput' runs "
+        "~26 %% faster but compiles for minutes, not seconds (docs/gpu.md)",
+    )
+    p.add_argument(
         "--break-lock", action="store_true", help="take over a lock left on another host"
     )
 
@@ -293,12 +300,6 @@ def register(subparsers: Any) -> None:
     run.add_argument("--out", required=True, help="store directory to create")
     run.add_argument(
         "--instances", type=int, help="override study.instances_per_point (the size knob)"
-    )
-    run.add_argument(
-        "--layout",
-        choices=tuple(LAYOUT_PRESETS),
-        help="GPU kernel layout (default: the study's simulation.layout): 'throughput' runs "
-        "~26 %% faster but compiles for minutes, not seconds (docs/gpu.md)",
     )
     _add_run_options(run)
     run.set_defaults(func=cmd_run)

@@ -20,6 +20,7 @@ study stops with every finished batch kept.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import platform
@@ -564,6 +565,14 @@ def _require_store_packages() -> None:
             ) from None
 
 
+def _check_layout(layout: object) -> None:
+    """A ``layout=`` argument of run/resume: None or a name of LAYOUT_PRESETS."""
+    from warp_scsg.simulate import LAYOUT_PRESETS
+
+    if layout is not None and (not isinstance(layout, str) or layout not in LAYOUT_PRESETS):
+        raise StudyError(f"layout: must be one of {sorted(LAYOUT_PRESETS)}, got {layout!r}")
+
+
 def _as_study(study: Study | str | os.PathLike[str]) -> Study:
     if isinstance(study, Study):
         return study
@@ -595,6 +604,7 @@ def run_study(
     for an unusable store, :class:`StudyFailed` when a batch fails twice.
     """
     t0 = time.perf_counter()
+    _check_layout(layout)
     st = _as_study(study)
     if layout is not None and layout != st.simulation.layout:
         st = st.replace(**{"simulation.layout": layout})
@@ -755,13 +765,23 @@ def resume_study(
     break_lock: bool = False,
     target_batch_seconds: float = 30.0,
     max_batches: int | None = None,
+    layout: str | None = None,
 ) -> RunReport:
-    """Finish a stopped study: verify the store, recompute only what is missing."""
+    """Finish a stopped study: verify the store, recompute only what is missing.
+
+    ``device``, ``precision``, ``batch_size`` and ``layout`` (a name of
+    ``warp_scsg.simulate.LAYOUT_PRESETS``) override the recorded settings for this
+    resume only; a layout changes the kernel, not the numbers."""
     t0 = time.perf_counter()
+    _check_layout(layout)
     _require_store_packages()
     store = StudyStore.open(store_path)
     with store.lock(break_lock) as lk:
         prep = load_prepared(store)
+        if layout is not None and layout != prep.study.simulation.layout:
+            prep = dataclasses.replace(
+                prep, study=prep.study.replace(**{"simulation.layout": layout})
+            )
         dev = resolve_device(device or store.meta.get("device") or prep.study.simulation.device)
         prec = "fp64" if dev == "numpy" else (precision or store.meta.get("precision", "fp32"))
         rep = _finish(

@@ -311,3 +311,19 @@ def test_settled_window_flushes_stage_4_in_every_instance(params, model):
 
     assert (stage4_flushes(throughput.settled_steps(params)) >= 1).all()
     assert (stage4_flushes(throughput.settled_steps(params, cycles=2)) == 0).any()
+
+
+def test_cold_study_estimate_adds_the_compile():
+    """The cold-cache study estimate is the warm study plus the cold compile, less the
+    warm kernel load only where the first load was a cache hit. (Before this was
+    fixed, a first load that had compiled was subtracted as if it were a warm load, and
+    the H200 run T1015 reported ~20 s cold for a 20 s warm study and a 28 s compile.)"""
+    base = {
+        "e2e_study": {"wall_s": 20.0, "returncode": 0},
+        "cold_compile": {"compile_s": 28.0},
+    }
+    hit = {**base, "warp_compile": {"first_load_s": 0.5, "first_load_was_cached": True}}
+    miss = {**base, "warp_compile": {"first_load_s": 29.9, "first_load_was_cached": False}}
+    assert throughput.summarize(hit)["e2e_wall_s_cold_cache_estimate"] == 47.5
+    assert throughput.summarize(miss)["e2e_wall_s_cold_cache_estimate"] == 48.0
+    assert throughput.summarize(miss)["target_e2e_met_cold_cache"] is True

@@ -97,9 +97,86 @@ def test_runner_passes_the_study_layout(monkeypatch, tmp_path):
     seen.clear()
     runner.run_study(loads_study(STUDY), tmp_path / "d", cpu_workers=1, progress=False)
     assert set(seen) == {"default"}
-    with pytest.raises(StudyError, match=r"simulation\.layout"):
-        runner.run_study(loads_study(STUDY), tmp_path / "x", progress=False, layout="quick")
+    for bad in ("quick", 1, ["throughput"]):
+        with pytest.raises(StudyError, match="layout: must be one of"):
+            runner.run_study(loads_study(STUDY), tmp_path / "x", progress=False, layout=bad)
+        with pytest.raises(StudyError, match="layout: must be one of"):
+            runner.resume_study(tmp_path / "s", progress=False, layout=bad)
     assert not (tmp_path / "x").exists()
+
+
+def test_resume_runs_the_recorded_layout_or_the_one_asked(monkeypatch, tmp_path):
+    seen: list[str] = []
+    real = warp_scsg.simulate
+
+    def spy(params, inputs, **kw):
+        seen.append(kw["layout"])
+        return real(params, inputs, **kw)
+
+    monkeypatch.setattr(warp_scsg, "simulate", spy)
+    st = loads_study(STUDY + 'layout = "throughput"\nbatch_size = 1\n')
+    for out, asked, expect in (("a", None, "throughput"), ("b", "default", "default")):
+        rep = runner.run_study(st, tmp_path / out, cpu_workers=1, progress=False, max_batches=1)
+        assert not rep.complete
+        seen.clear()
+        rep = runner.resume_study(tmp_path / out, cpu_workers=1, progress=False, layout=asked)
+        assert rep.complete and set(seen) == {expect}, (out, seen)
+        # a resume-time choice is for that resume: the store's study text is unchanged
+        meta = StudyStore.open(tmp_path / out).meta
+        assert loads_study(meta["study_toml"]).simulation.layout == "throughput"
+
+
+def test_preset_reaches_the_gpu_kernel_as_defaults(params, monkeypatch):
+    """On a CUDA device simulate hands the preset to BatchedRK4 as its defaults, and
+    layout_options as the caller's knobs (no GPU here: the device and the integrator
+    are stand-ins that record what they were given)."""
+    from warp_scsg.kernels import rk4
+
+    got: list[dict] = []
+
+    class Stop(Exception):
+        pass
+
+    def fake(spec, precision, device, **kw):
+        got.append(kw)
+        raise Stop
+
+    monkeypatch.setattr(rk4, "resolve_device", lambda device: "cuda:0")
+    monkeypatch.setattr(rk4, "BatchedRK4", fake)
+    inputs = warp_scsg.InstanceInputs.nominal(params, 1)
+    for layout, opts in (("throughput", {}), ("default", {}), ("throughput", {"lazy": False})):
+        with pytest.raises(Stop):
+            warp_scsg.simulate(
+                params, inputs, duration=0.01, device="cuda:0", layout=layout, layout_options=opts
+            )
+    assert got[0]["defaults"] == LAYOUT_PRESETS["throughput"]
+    assert got[1]["defaults"] == {}
+    assert got[2]["defaults"] == LAYOUT_PRESETS["throughput"] and got[2]["lazy"] is False
+
+
+def test_preset_knobs_are_shed_and_give_way_like_defaults(model):
+    """fit_shared_memory: a preset's knobs are defaults. A card with less shared memory
+    turns its stats_shared off (as it would a default one), a caller's stats_gather
+    drops it, and the caller's own knobs are kept."""
+    from warp_scsg.kernels.rk4 import KernelLayout, fit_shared_memory
+    from warp_scsg.simulate import kernel_spec
+
+    spec = kernel_spec(model)
+    preset = LAYOUT_PRESETS["throughput"]
+    full, dropped = fit_shared_memory(spec, "fp32", 4, {}, None, preset)
+    assert full.stats_shared and full.native_publish and dropped == ()
+    # a limit that holds the default's tiles but not the statistics tile
+    limit = KernelLayout(4).shared_bytes(spec, "fp32")
+    assert full.shared_bytes(spec, "fp32") > limit
+    lay, dropped = fit_shared_memory(spec, "fp32", 4, {}, limit, preset)
+    assert dropped == ("stats_shared",) and lay.native_publish and not lay.stats_shared
+    # set by the caller, the same knob is kept and what does not fit is said
+    lay, dropped = fit_shared_memory(spec, "fp32", 4, {"stats_shared": True}, limit, preset)
+    assert lay.stats_shared and "stats_shared" not in dropped
+    lay, _ = fit_shared_memory(spec, "fp32", 4, {"stats_gather": True}, None, preset)
+    assert lay.stats_gather and not lay.stats_shared and lay.native_publish
+    with pytest.raises(ValueError, match="unknown knobs"):
+        fit_shared_memory(spec, "fp32", 4, {}, None, {"fast": True})
 
 
 def test_cli_offers_exactly_the_presets(tmp_path, capsys):
@@ -112,4 +189,5 @@ def test_cli_offers_exactly_the_presets(tmp_path, capsys):
     assert main(["study", "run", "--out", out, "--layout", "fastest"]) == 2
     err = capsys.readouterr().err
     assert "--layout" in err and all(name in err for name in LAYOUT_PRESETS)
-    assert not (tmp_path / "o").exists()
+    args = build_parser().parse_args(["study", "resume", out, "--layout", "default"])
+    assert args.layout == "default"

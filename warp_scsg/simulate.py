@@ -53,10 +53,11 @@ __all__ = [
 #:   28 s on the GPU host (throughput_*T1015 cold_compile), which keeps a cold 10,000-
 #:   instance study inside a minute;
 #: - "throughput": the statistics in a shared tile and native exchange stores, 4.25e8
-#:   (+26 %), but NVRTC takes 108 s on a 2-core CPU (about 3 min on the H200 host, the
-#:   T1028 call's 239 s less its timed runs). The kernel is specialised to the gearbox
-#:   parameters and cached, so this pays for long runs or repeated studies of one gearbox
-#:   (break-even about 2.5e11 instance-steps for a cold cache, ~1.6e6 instances x 3 s).
+#:   (+26 %), but NVRTC takes 108 s on a 2-core CPU (about 3 min on the H200 host: 185 s
+#:   of the T1028 call's 239 s lay outside its runs, imports included). The kernel is
+#:   specialised to the gearbox parameters and cached, so this pays for long runs or
+#:   repeated studies of one gearbox (break-even about 2.5e11 instance-steps for a cold
+#:   cache, ~1.6e6 instances x 3 s).
 LAYOUT_PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "throughput": {"stats_shared": True, "native_publish": True},
@@ -292,10 +293,12 @@ def simulate(
     :class:`~warp_scsg.kernels.rk4.BatchedRK4` (``max_registers``, ``balance``,
     ``rotate``, ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
     ``native_publish``, ``shared_own``; None: its defaults). ``layout``: a name of
-    :data:`LAYOUT_PRESETS` whose knobs apply on a GPU with more than one lane (the
-    one-thread CPU path has none); ``layout_options`` override its knobs.
+    :data:`LAYOUT_PRESETS` whose knobs replace the lane defaults on a CUDA device (not on
+    the CPU, where the lane layout runs only for tests, nor with ``lanes=1``, which has
+    no knobs); ``layout_options`` win over its knobs, and a card with less shared memory
+    turns them off as it does the defaults (``meta["layout"]`` is what ran).
     """
-    if layout not in LAYOUT_PRESETS:
+    if not isinstance(layout, str) or layout not in LAYOUT_PRESETS:
         raise ValueError(f"layout must be one of {sorted(LAYOUT_PRESETS)}, got {layout!r}")
     sim = params.simulation
     duration = sim.duration if duration is None else float(duration)
@@ -381,11 +384,13 @@ def simulate(
             meta=meta,
         )
     spec = kernel_spec(model)
-    knobs = dict(layout_options or {})
-    if dev.startswith("cuda") and lanes != 1:
-        knobs = {**LAYOUT_PRESETS[layout], **knobs}
+    preset = None
+    if dev.startswith("cuda"):
+        # the preset's knobs stand in for the defaults: the caller's layout_options win,
+        # and a card with less shared memory sheds them as it sheds the defaults
+        preset = LAYOUT_PRESETS[layout]
         meta["layout_preset"] = layout
-    integ = BatchedRK4(spec, precision, dev, lanes=lanes, **knobs)
+    integ = BatchedRK4(spec, precision, dev, lanes=lanes, defaults=preset, **(layout_options or {}))
     meta["lanes"] = integ.lanes
     meta["layout"] = dataclasses.asdict(integ.layout)
     slots = np.full(n, -1, dtype=np.int32)
