@@ -78,15 +78,21 @@ def test_cpu_path_runs_one_thread_whatever_the_preset(params):
         np.testing.assert_array_equal(a.stats[k], b.stats[k], err_msg=k)
 
 
-def test_runner_passes_the_study_layout(monkeypatch, tmp_path):
-    seen: list[str] = []
+@pytest.fixture
+def seen(monkeypatch) -> list[str]:
+    """The ``layout`` of every warp_scsg.simulate call the runner makes (it runs them)."""
+    calls: list[str] = []
     real = warp_scsg.simulate
 
     def spy(params, inputs, **kw):
-        seen.append(kw["layout"])
+        calls.append(kw["layout"])
         return real(params, inputs, **kw)
 
     monkeypatch.setattr(warp_scsg, "simulate", spy)
+    return calls
+
+
+def test_runner_passes_the_study_layout(seen, tmp_path):
     rep = runner.run_study(
         loads_study(STUDY), tmp_path / "s", cpu_workers=1, progress=False, layout="throughput"
     )
@@ -105,15 +111,7 @@ def test_runner_passes_the_study_layout(monkeypatch, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_resume_runs_the_recorded_layout_or_the_one_asked(monkeypatch, tmp_path):
-    seen: list[str] = []
-    real = warp_scsg.simulate
-
-    def spy(params, inputs, **kw):
-        seen.append(kw["layout"])
-        return real(params, inputs, **kw)
-
-    monkeypatch.setattr(warp_scsg, "simulate", spy)
+def test_resume_runs_the_recorded_layout_or_the_one_asked(seen, tmp_path):
     st = loads_study(STUDY + 'layout = "throughput"\nbatch_size = 1\n')
     for out, asked, expect in (("a", None, "throughput"), ("b", "default", "default")):
         rep = runner.run_study(st, tmp_path / out, cpu_workers=1, progress=False, max_batches=1)
