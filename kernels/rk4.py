@@ -123,9 +123,14 @@ def kernel_source_dir() -> Path:
 #: the lane layout's knobs where the caller leaves them None: the fastest combination
 #: measured (H100, fp32, benchmarks/results/layouts_*T0753.json: 3.58e8 instance-steps/s
 #: at N = 3e5 against 1.83e8 for the previous default, contiguous and none of these, in
-#: the T0748 call; benchmarks/NOTES.md). stats_shared is off: on the H100 it lost at the
-#: best N (layouts_*T0841.json: 3.24e8 against 3.56e8 at N = 3e5, 2.95e8 against 3.05e8
-#: at 1e6; +9 % at 1e5), though on an H200 it won at 1e5 and 1e6 (T0821)
+#: the T0748 call; benchmarks/NOTES.md). stats_shared and native_publish are off for
+#: their compile time, not their speed: over settled 5090-step windows on an H200
+#: (window_*T1021/T1028, N = 1e6) the default ran 3.38e8, stats_shared 3.51e8,
+#: native_publish 3.60e8 and both 4.25e8, but NVRTC takes 28 s and 108 s for those on a
+#: 2-core CPU against 17 s (results/compile_nvrtc_cpu_*.json), and the cold 10,000-
+#: instance study must stay under a minute; both are warp_scsg.simulate.LAYOUT_PRESETS
+#: "throughput". (The H100 ranking of T0841, where stats_shared lost, was over short
+#: windows, which favour the default.)
 LANE_DEFAULTS = {
     "balance": "even",
     "rotate": True,
