@@ -189,3 +189,22 @@ def test_cli_offers_exactly_the_presets(tmp_path, capsys):
     assert "--layout" in err and all(name in err for name in LAYOUT_PRESETS)
     args = build_parser().parse_args(["study", "resume", out, "--layout", "default"])
     assert args.layout == "default"
+
+
+def test_throughput_preset_is_bitwise_the_default_on_the_cpu(params):
+    """The same arithmetic in the same order: the 4-lane fp32 kernel in the default and
+    the "throughput" layouts (run on the CPU as fibres) give bit-identical statistics
+    for 16 varied instances over 0.12 s, past the first load-sharing flush of both
+    planetary stages (0.102 s, tests/test_benchmarks_smoke.py). On a GPU the compiler may
+    contract differently; there the lanes' tolerance holds (tests/test_lanes.py)."""
+    from benchmarks.jax_peer import varied_inputs
+
+    inputs = varied_inputs(params, 16)
+    kw = dict(duration=0.12, window_start=0.0, device="cpu", lanes=4, precision="fp32")
+    a = warp_scsg.simulate(params, inputs, **kw)
+    b = warp_scsg.simulate(params, inputs, layout_options=LAYOUT_PRESETS["throughput"], **kw)
+    assert b.meta["layout"]["stats_shared"] and b.meta["layout"]["native_publish"]
+    assert not a.meta["layout"]["stats_shared"]
+    assert np.isfinite(a.stats["H_rp"]).all() and (a.stats["H_rp"] > 1.0).all()
+    for k in a.stats:
+        np.testing.assert_array_equal(a.stats[k], b.stats[k], err_msg=k)
