@@ -1545,7 +1545,7 @@ def _parser() -> argparse.ArgumentParser:
         "--jax-sparse-sizes", help="sizes of the sparse JAX formulation (default: >= 1e4)"
     )
     ap.add_argument("--out", default="benchmarks/results", help="folder of the JSON ('' none)")
-    # settled windows (5091 steps) take JAX ~100 s at N = 1e6 on an H200
+    # settled windows (5090 steps) take JAX ~100 s at N = 1e6 on an H200
     ap.add_argument("--budget", type=float, default=420.0, help="seconds for the whole run")
     ap.add_argument("--target-seconds", type=float, default=1.0, help="timed run length")
     ap.add_argument(

@@ -159,11 +159,7 @@ def lane_defaults() -> dict[str, object]:
         raise ValueError(f"{LANE_DEFAULTS_ENV}: not a JSON object ({exc})") from None
     if not isinstance(over, dict):
         raise ValueError(f"{LANE_DEFAULTS_ENV}: not a JSON object: {raw!r}")
-    unknown = sorted(set(over) - set(LANE_DEFAULTS))
-    if unknown:
-        raise ValueError(
-            f"{LANE_DEFAULTS_ENV}: unknown knobs {unknown}; known: {list(LANE_DEFAULTS)}"
-        )
+    _check_known(over, f"{LANE_DEFAULTS_ENV}: ")
     for k, v in over.items():
         kind = str if k == "balance" else bool
         if not isinstance(v, kind):
@@ -171,6 +167,14 @@ def lane_defaults() -> dict[str, object]:
     merged = {**LANE_DEFAULTS, **over}
     _check_knobs(merged, f"{LANE_DEFAULTS_ENV}: ")
     return merged
+
+
+def _check_known(knobs: dict[str, object], where: str = "") -> None:
+    """Every key of ``knobs`` a lane knob of :data:`LANE_DEFAULTS` (``where`` begins the
+    message naming the others)."""
+    unknown = sorted(set(knobs) - set(LANE_DEFAULTS))
+    if unknown:
+        raise ValueError(f"{where}unknown knobs {unknown}; known: {list(LANE_DEFAULTS)}")
 
 
 def _check_knobs(knobs: dict[str, object], where: str = "") -> None:
@@ -384,9 +388,7 @@ def fit_shared_memory(
     the device allows.
     """
     given = {k for k, v in knobs.items() if v is not None}
-    unknown = sorted(set(defaults or {}) - set(LANE_DEFAULTS))
-    if unknown:
-        raise ValueError(f"layout defaults: unknown knobs {unknown}; known: {list(LANE_DEFAULTS)}")
+    _check_known(defaults or {}, "layout defaults: ")
     extra = {k: v for k, v in (defaults or {}).items() if k not in given}
     if knobs.get("stats_gather") and extra.get("stats_shared"):
         extra.pop("stats_shared")

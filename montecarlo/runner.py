@@ -566,11 +566,18 @@ def _require_store_packages() -> None:
 
 
 def _check_layout(layout: object) -> None:
-    """A ``layout=`` argument of run/resume: None or a name of LAYOUT_PRESETS."""
-    from warp_scsg.simulate import LAYOUT_PRESETS
+    """A ``layout=`` argument of run/resume: None or a name of LAYOUT_PRESETS
+    (``warp_scsg.simulate.check_layout_name``), refused as a StudyError."""
+    from warp_scsg.simulate import LAYOUT_PRESETS, check_layout_name
 
-    if layout is not None and (not isinstance(layout, str) or layout not in LAYOUT_PRESETS):
-        raise StudyError(f"layout: must be one of {sorted(LAYOUT_PRESETS)}, got {layout!r}")
+    if layout is None:
+        return
+    try:
+        check_layout_name(layout)  # type: ignore[arg-type]
+    except ValueError:
+        raise StudyError(
+            f"layout: must be one of {sorted(LAYOUT_PRESETS)}, got {layout!r}"
+        ) from None
 
 
 def _as_study(study: Study | str | os.PathLike[str]) -> Study:

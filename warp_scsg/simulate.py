@@ -41,6 +41,7 @@ __all__ = [
     "StepTooLargeError",
     "stability_limit",
     "LAYOUT_PRESETS",
+    "check_layout_name",
 ]
 
 #: named lane layouts of the GPU kernel for ``simulate(layout=...)`` and a study's
@@ -100,6 +101,14 @@ def check_device_name(device: str) -> str:
         raise ValueError(
             f"unknown device {device!r} (use 'auto', 'cpu', 'numpy' or 'cuda:N')"
         ) from None
+
+
+def check_layout_name(layout: str) -> str:
+    """``layout`` when it is a name of :data:`LAYOUT_PRESETS`, else a ValueError naming
+    it and the names."""
+    if not isinstance(layout, str) or layout not in LAYOUT_PRESETS:
+        raise ValueError(f"layout must be one of {sorted(LAYOUT_PRESETS)}, got {layout!r}")
+    return layout
 
 
 def resolve_device(device: str = "auto") -> str:
@@ -298,8 +307,7 @@ def simulate(
     no knobs); ``layout_options`` win over its knobs, and a card with less shared memory
     turns them off as it does the defaults (``meta["layout"]`` is what ran).
     """
-    if not isinstance(layout, str) or layout not in LAYOUT_PRESETS:
-        raise ValueError(f"layout must be one of {sorted(LAYOUT_PRESETS)}, got {layout!r}")
+    check_layout_name(layout)
     sim = params.simulation
     duration = sim.duration if duration is None else float(duration)
     dt = sim.dt if dt is None else float(dt)
