@@ -53,6 +53,8 @@ _FLAGS = {
     "noga": ("stats_gather", False),
     "np": ("native_publish", True),
     "nonp": ("native_publish", False),
+    "xc": ("cache_excitation", True),
+    "noxc": ("cache_excitation", False),
 }
 
 
@@ -65,7 +67,9 @@ def _variant(text: str) -> dict[str, Any]:
     shared memory), 'lazy' (coordinates read just before use), 'stats' (the per-step
     statistics accumulated in shared memory during a launch), 'ga' (a lane's per-step
     statistics read into locals at once and written back after), 'np' (the exchange
-    tiles written by a native snippet at compile-time offsets); 'no' + flag turns one
+    tiles written by a native snippet at compile-time offsets), 'xc' (the meshes'
+    excitation formed at the two new times of a step and cached; not with 'rot', which
+    it turns off where not named); 'no' + flag turns one
     off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
     before LANE_DEFAULTS."""
     parts = text.split(":")

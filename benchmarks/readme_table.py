@@ -330,6 +330,7 @@ def layout_label(v: dict[str, Any]) -> str:
         ("stats_shared", "statistics shared"),
         ("stats_gather", "statistics gathered"),
         ("native_publish", "native publish"),
+        ("cache_excitation", "excitation cached"),
     ):
         if v.get(knob):
             words.append(text)

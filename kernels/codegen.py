@@ -206,25 +206,14 @@ def excitation_lines(
     return L
 
 
-def element_lines(spec: KernelSpec, e_i: int, trig: Callable[[int], str]) -> list[str]:
-    """Lines that set ``F`` [N] (and for a mesh ``d`` [m]) of element ``e_i``.
+def mesh_excitation_lines(spec: KernelSpec, m: int, trig: Callable[[int], str]) -> list[str]:
+    """Lines that set ``k`` [N/m], ``e`` [m] and ``de`` [m/s] of mesh ``m``: its
+    time-varying stiffness (eqs 17-21) and static transmission error with its rate
+    (eqs 26-27), from the trig entries ``trig(g)`` and the per-instance inputs.
 
-    Reads the locals ``w{dof}``/``v{dof}`` (deflection coordinates and rates), ``bs``,
-    ``oms{stage}``, ``omc{channel}`` and the per-instance input arrays; ``trig(g)`` is the
-    expression of trig entry g.
-    """
+    Reads ``oms{stage}``, ``omc{channel}`` and the ``i_<input>`` column indices."""
     L: list[str] = []
     a = L.append
-    dofs, coef = spec.el_dofs[e_i], spec.el_coef[e_i]
-    m = spec.el_mesh[e_i]
-    pairs = [(d, cf) for d, cf in zip(dofs, coef, strict=True) if d != spec.ro_u]
-    wsum = " + ".join(f"{_lit(cf)} * w{d}" for d, cf in pairs) or "REAL(0.0)"
-    vsum = " + ".join(f"{_lit(cf)} * v{d}" for d, cf in pairs) or "REAL(0.0)"
-    if m < 0:
-        kk = f"bs * {_lit(spec.el_k[e_i])}" if spec.el_bearing[e_i] else _lit(spec.el_k[e_i])
-        off = f" + pin[{spec.el_pin[e_i]}, i_pin]" if spec.el_pin[e_i] >= 0 else ""
-        a(f"    F = {kk} * ({wsum}{off}) + {_lit(spec.el_c[e_i])} * ({vsum})")
-        return L
     s = spec.mesh_stage[m]
     b = 6 * s
     ks = spec.mesh_ksin[m]
@@ -259,6 +248,36 @@ def element_lines(spec: KernelSpec, e_i: int, trig: Callable[[int], str]) -> lis
         f" + REAL(3.0) * (es2 * {tr[5]} - ec2 * {tr[4]}))"
         f" + omc{ch0} * (rs0 * {ca0} - rc0 * {sa0}) + omc{ch1} * (rs1 * {ca1} - rc1 * {sa1})"
     )
+    return L
+
+
+def element_lines(
+    spec: KernelSpec,
+    e_i: int,
+    trig: Callable[[int], str],
+    mesh_excitation: Callable[[int], list[str]] | None = None,
+) -> list[str]:
+    """Lines that set ``F`` [N] (and for a mesh ``d`` [m]) of element ``e_i``.
+
+    Reads the locals ``w{dof}``/``v{dof}`` (deflection coordinates and rates), ``bs``,
+    ``oms{stage}``, ``omc{channel}`` and the per-instance input arrays; ``trig(g)`` is the
+    expression of trig entry g. ``mesh_excitation(m)``, where given, replaces the lines
+    of :func:`mesh_excitation_lines` (lines that set ``k``, ``e`` and ``de`` of mesh m
+    some other way, e.g. read back from where they were formed earlier).
+    """
+    L: list[str] = []
+    a = L.append
+    dofs, coef = spec.el_dofs[e_i], spec.el_coef[e_i]
+    m = spec.el_mesh[e_i]
+    pairs = [(d, cf) for d, cf in zip(dofs, coef, strict=True) if d != spec.ro_u]
+    wsum = " + ".join(f"{_lit(cf)} * w{d}" for d, cf in pairs) or "REAL(0.0)"
+    vsum = " + ".join(f"{_lit(cf)} * v{d}" for d, cf in pairs) or "REAL(0.0)"
+    if m < 0:
+        kk = f"bs * {_lit(spec.el_k[e_i])}" if spec.el_bearing[e_i] else _lit(spec.el_k[e_i])
+        off = f" + pin[{spec.el_pin[e_i]}, i_pin]" if spec.el_pin[e_i] >= 0 else ""
+        a(f"    F = {kk} * ({wsum}{off}) + {_lit(spec.el_c[e_i])} * ({vsum})")
+        return L
+    L += mesh_excitation(m) if mesh_excitation else mesh_excitation_lines(spec, m, trig)
     a(f"    d = {wsum} + e")
     a(f"    dd = {vsum} + de")
     a(f"    F = k * d + {_lit(spec.el_c[e_i])} * dd")

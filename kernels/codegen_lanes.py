@@ -58,6 +58,7 @@ from .codegen import (
     kernel_signature_lines,
     lsc_lines,
     lsc_rows,
+    mesh_excitation_lines,
     module_header_lines,
     relative_accel_expr,
     scalar_stat_lines,
@@ -307,11 +308,13 @@ def tile_rows(
     acc_shared: bool = False,
     y_shared: bool = False,
     stats_shared: bool = False,
+    cache_excitation: bool = False,
 ) -> dict[str, int]:
     """Rows of each shared-memory tile of the lane kernel (each ``32 * lanes`` columns
     of the kernel's real): T1 stage state, T2 forces, TA accumulator, TY step-start
-    state, TB/TR excitation base and rotation, TS statistics (0 where the layout has
-    none)."""
+    state, TB/TR excitation base and rotation, TS statistics, TX the cached excitation
+    (32 columns wide: given here in rows of ``32 * lanes``, rounded up; 0 where the
+    layout has none)."""
     part = partition(spec, lanes, balance)
     n_groups = max(len(_lane_groups(spec, part, ln)) for ln in range(lanes))
     P1 = part.n_entries
@@ -320,10 +323,33 @@ def tile_rows(
         "T2": part.n_forces + 8,
         "TA": P1 if acc_shared else 0,
         "TY": P1 if y_shared else 0,
-        "TB": 2 * max(n_groups, 1) if rotate else 0,
+        "TB": 2 * max(n_groups, 1) if rotate and not cache_excitation else 0,
         "TR": 2 * max(n_groups, 1) if rotate else 0,
         "TS": max(max(len(r) for r in _stat_rows(spec, part)), 1) if stats_shared else 0,
+        "TX": -(-_excitation_layout(spec, part)[1] // lanes) if cache_excitation else 0,
     }
+
+
+def _lane_meshes(spec: KernelSpec, part: LanePartition, ln: int) -> list[int]:
+    """Meshes among lane ``ln``'s elements, in its element order."""
+    return [spec.el_mesh[e] for e in part.elements[ln] if spec.el_mesh[e] >= 0]
+
+
+def _excitation_layout(spec: KernelSpec, part: LanePartition) -> tuple[list[int], int]:
+    """Where each lane's cached excitation lives (``cache_excitation``): a lane holds,
+    per time, k, e and de of each of its meshes, then (the drum's lane) the drum torque,
+    ``n`` rows; three times (t + dt/2, then t and t + dt in turn), one after another, from
+    its first row. Returns (first row of each lane, rows of the 32-column tile)."""
+    first, at = [], 0
+    for ln in range(part.lanes):
+        first.append(at)
+        at += 3 * _excitation_rows(spec, part, ln)
+    return first, max(at, 1)
+
+
+def _excitation_rows(spec: KernelSpec, part: LanePartition, ln: int) -> int:
+    """Rows of one time's cached excitation of lane ``ln`` (see :func:`_excitation_layout`)."""
+    return 3 * len(_lane_meshes(spec, part, ln)) + (1 if ln == part.lane_c4 else 0)
 
 
 #: a statistics accumulator entry of the current instance in the generated lines
@@ -457,6 +483,103 @@ def _rotated_group_lines(spec: KernelSpec, g, q: int, slot: dict[int, int]) -> l
     return L + fill_group_lines(spec, g, lambda e: f"tr{slot[e]}")
 
 
+def _frequency_lines(spec: KernelSpec, stages: list[int], chans: list[int]) -> list[str]:
+    """Lines setting ``oms<s>`` / ``omc<c>`` [rad/s], the angular frequency of mesh stage
+    s / channel c of this instance (from ``om0``), for the stages and channels given."""
+    two_pi = 6.283185307179586
+    rpm_per_omega = 60.0 / two_pi
+    L = [
+        f"    oms{s} = om0 * {_lit(two_pi * spec.stage_freq_per_rpm[s] * rpm_per_omega)}"
+        for s in stages
+    ]
+    L += [
+        f"    omc{c} = om0 * {_lit(two_pi * spec.channel_freq_per_rpm[c] * rpm_per_omega)}"
+        for c in chans
+    ]
+    return L
+
+
+#: a thread's store into its own cell of the cached-excitation tile: no barrier, as no
+#: other thread reads the cell (a Warp tile element assignment would end with one, which
+#: a lane's branch must not reach: see the module notes)
+_STORE_X = [
+    'STORE_X = """',
+    "T.data(wp::tile_coord(row, col)) = v;",
+    '"""',
+    "",
+    "",
+    "@wp.func_native(STORE_X)",
+    "def store_x(T: wp.tile(dtype=REAL, shape=(NX, 32)), row: int, col: int, v: REAL):",
+    '    """T[row, col] := v, without a barrier (a thread\'s own cell)."""',
+    "    ...",
+    "",
+    "",
+]
+
+
+def _cached_excitation_func(
+    spec: KernelSpec,
+    part: LanePartition,
+    ln: int,
+    groups: list,
+    slot: dict[int, int],
+    params: str,
+) -> list[str]:
+    """``excite_<ln>``: lane ``ln``'s excitation at t + dt/2 and t + dt into its rows of
+    the tile TX (``cache_excitation``, :func:`_excitation_layout`): each angle's sine and
+    cosine at t (``sincos_turns``), rotated by half a step and by a step (the per-launch
+    constants of tile TR, as ``rotate`` does), then k, e and de of each of its meshes
+    (:func:`codegen.mesh_excitation_lines`) at both times, and the drum torque on the
+    drum's lane. ``px`` (the step's parity) picks which of the lane's two full-step
+    sets t + dt goes to; the other holds t."""
+    meshes = _lane_meshes(spec, part, ln)
+    first = _excitation_layout(spec, part)[0][ln]
+    n = _excitation_rows(spec, part, ln)
+    tb = f"wp.tile(dtype=REAL, shape=({2 * max(len(groups), 1)}, BLOCK))"
+    L = [
+        "@wp.func",
+        f"def excite_{ln}(TX: wp.tile(dtype=REAL, shape=(NX, 32)), TR: {tb}, slot: int, "
+        f"col: int, px: int, t: wp.float64, rpm0: wp.float64, om0: REAL, i: int, {params}):",
+        f'    """Lane {ln}: k [N/m], e [m] and de [m/s] of each of its meshes'
+        + (", and T_drum [N m]," if ln == part.lane_c4 else "")
+        + ' at t + dt/2 and t + dt [s], into its rows of TX."""',
+    ]
+    for arr in INPUT_NAMES:
+        L.append(f"    i_{arr} = wp.min(i, {arr}.shape[1] - 1)")
+    stages = sorted({spec.mesh_stage[m] for m in meshes})
+    chans = sorted({c for m in meshes for c in spec.mesh_channels[m]})
+    L += _frequency_lines(spec, stages, chans)
+    L.append(f"    rh = {first}")
+    L.append(f"    rf = {first} + {n} * (2 - px)")
+    for q, g in enumerate(groups):
+        L += [
+            f"    sb, cb = sincos_turns(rpm0 * wp.float64({group_freq(spec, g)!r}) * t)",
+            f"    cd = TR[{2 * q}, col]",
+            f"    sd = TR[{2 * q + 1}, col]",
+            "    s1 = sb * cd + cb * sd",
+            "    c1 = cb * cd - sb * sd",
+        ]
+        L += fill_group_lines(spec, g, lambda e: f"th{slot[e]}")
+        L += [
+            "    cf = cd * cd - sd * sd",
+            "    sf = REAL(2.0) * sd * cd",
+            "    s1 = sb * cf + cb * sf",
+            "    c1 = cb * cf - sb * sf",
+        ]
+        L += fill_group_lines(spec, g, lambda e: f"tf{slot[e]}")
+    for q, m in enumerate(meshes):
+        for tag, row in (("h", "rh"), ("f", "rf")):
+            L += mesh_excitation_lines(spec, m, lambda g, tag=tag: f"t{tag}{slot[g]}")
+            for j, name in enumerate(("k", "e", "de")):
+                L.append(f"    store_x(TX, {row} + {3 * q + j}, slot, {name})")
+    if ln == part.lane_c4:
+        for tag, row in (("h", "rh"), ("f", "rf")):
+            L.append(drum_torque_line(spec, lambda g, tag=tag: f"t{tag}{slot[g]}"))
+            L.append(f"    store_x(TX, {row} + {3 * len(meshes)}, slot, td)")
+    L += ["    return 0", "", ""]
+    return L
+
+
 def generate_lane_source(
     spec: KernelSpec,
     precision: str,
@@ -471,6 +594,7 @@ def generate_lane_source(
     stats_shared: bool = False,
     stats_gather: bool = False,
     native_publish: bool = False,
+    cache_excitation: bool = False,
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
@@ -509,7 +633,20 @@ def generate_lane_source(
     BLOCK``, so it keeps a remainder by the tile size for every row, hoists the 37
     resulting addresses out of the time loop and spills them (reloaded at every
     exchange). The same stores, so the same numbers (:func:`_publish_lines`).
+    ``cache_excitation`` (with ``rotate``): the excitation of a lane's meshes, their
+    stiffness k, transmission error e and its rate de (and the drum torque), depends on
+    time and the instance's inputs only, and classical RK4 needs it at two new times a
+    step: t + dt/2 (stages 2 and 3) and t + dt (stage 4, and stage 1 of the next step).
+    Each lane forms both once a step, before the stage loop, into its own cells of a
+    shared tile (:func:`_cached_excitation_func`), and the stages read the three values
+    of each mesh back, instead of forming them (11 trig products and 12 input loads a
+    mesh) at all four stages. A thread reads only its own cells, so they need no
+    barrier. The step loop starts one step early, at ``step_begin - 1``, to form t for
+    the launch's first step, and runs no stage there. The same formulas at the same
+    times, so the same numbers to rounding.
     """
+    if cache_excitation and not rotate:
+        raise ValueError("cache_excitation rotates the angles from the step's start: needs rotate")
     if stats_shared and stats_gather:
         raise ValueError("stats_gather applies to the global accumulators: not with stats_shared")
     if precision not in ("fp32", "fp64"):
@@ -537,6 +674,7 @@ def generate_lane_source(
     lsc_lane = _lsc_lanes(lanes)
     stat_rows = _stat_rows(spec, part)
     n_stat = max(max(len(r) for r in stat_rows), 1)
+    x_first, n_x = _excitation_layout(spec, part)
 
     def stat_global(key: tuple, idx: str) -> str:
         if key[0] == "mesh":
@@ -627,8 +765,12 @@ def generate_lane_source(
         a(f"VecB = wp.types.vector(length={n_base}, dtype=REAL)")
     if stats_shared:
         a(f"VecS = wp.types.vector(length={n_stat}, dtype=REAL)")
+    if cache_excitation:
+        a(f"NX = {n_x}")
     a("")
     a("")
+    if cache_excitation:
+        L += _STORE_X
     if native_publish:
         L += _publish_lines("P", P1)
         L += _publish_lines("F", P2)
@@ -647,8 +789,10 @@ def generate_lane_source(
     # how the forces get the excitation: its values, or the tiles to rotate them from
     ex_sig = f"TB: {tb_type}, TR: {tb_type}, cs: REAL" if rotate else "tr: VecT"
     ex_call = "TB, TR, cs" if rotate else "tr"
-    two_pi = 6.283185307179586
-    rpm_per_omega = 60.0 / two_pi
+    tx_type = "wp.tile(dtype=REAL, shape=(NX, 32))"
+    if cache_excitation:
+        # the cached values and which of a lane's three times the stage reads
+        ex_sig, ex_call = f"TX: {tx_type}, xs: int", "TX, xs"
     incident: dict[int, list[tuple[int, float]]] = {}
     for e, (dofs, coef) in enumerate(zip(spec.el_dofs, spec.el_coef, strict=True)):
         for d, cf in zip(dofs, coef, strict=True):
@@ -679,6 +823,10 @@ def generate_lane_source(
         # ---- excitation angles this lane needs
         if rotate:
             L.extend(_rotation_funcs(spec, ln, groups[ln]))
+        if cache_excitation:
+            L.extend(_cached_excitation_func(spec, part, ln, groups[ln], slots[ln], params))
+        elif rotate:
+            pass
         else:
             a("@wp.func")
             a(f"def excitation_{ln}(t: wp.float64, rpm0: wp.float64) -> VecT:")
@@ -723,12 +871,23 @@ def generate_lane_source(
         chans = sorted(
             {c for e in els if spec.el_mesh[e] >= 0 for c in spec.mesh_channels[spec.el_mesh[e]]}
         )
-        for st_ in stages:
-            a(f"    oms{st_} = om0 * {_lit(two_pi * spec.stage_freq_per_rpm[st_] * rpm_per_omega)}")
-        for c in chans:
-            a(f"    omc{c} = om0 * {_lit(two_pi * spec.channel_freq_per_rpm[c] * rpm_per_omega)}")
+        if not cache_excitation:
+            L.extend(_frequency_lines(spec, stages, chans))
         a("    dmax = REAL(0.0)")
-        if rotate:
+        mesh_q = {m: q for q, m in enumerate(_lane_meshes(spec, part, ln))}
+        if cache_excitation:
+            a(f"    xo = {x_first[ln]} + {_excitation_rows(spec, part, ln)} * xs")
+
+        def cached(m: int, mesh_q: dict[int, int] = mesh_q) -> list[str]:
+            q = mesh_q[m]
+            return [
+                f"    # mesh {m}",
+                f"    k = TX[xo + {3 * q}, slot]",
+                f"    e = TX[xo + {3 * q + 1}, slot]",
+                f"    de = TX[xo + {3 * q + 2}, slot]",
+            ]
+
+        if rotate and not cache_excitation:
             a(f"    col = {col(ln)}")
             a("    half = cs > REAL(0.25)")
             a("    full = cs > REAL(0.75)")
@@ -745,12 +904,12 @@ def generate_lane_source(
 
         for e in els:
             m = spec.el_mesh[e]
-            if m >= 0:
+            if m >= 0 and not cache_excitation:
                 stage = [("stage", spec.mesh_stage[m])]
                 rotated(stage + [("channel", c) for c in spec.mesh_channels[m]])
             if lazy:
                 coordinates(list(spec.el_dofs[e]))
-            L.extend(element_lines(spec, e, trig_of))
+            L.extend(element_lines(spec, e, trig_of, cached if cache_excitation else None))
             a(f"    F{e} = F")
             if spec.el_mesh[e] >= 0:
                 a("    dmax = wp.max(dmax, wp.abs(d))")
@@ -765,8 +924,11 @@ def generate_lane_source(
             te_v = "te"
             dcs = [current_rate_expr(spec, r) for r in range(4)]
         if ln == part.lane_c4:
-            rotated([("drum", h) for h in range(spec.drum_harmonics)])
-            a(drum_torque_line(spec, trig_of))
+            if cache_excitation:
+                a(f"    td = TX[xo + {3 * len(mesh_q)}, slot]")
+            else:
+                rotated([("drum", h) for h in range(spec.drum_harmonics)])
+                a(drum_torque_line(spec, trig_of))
             td_v = "td"
         vals = [f"F{e}" for e in els] + ["REAL(0.0)"] * (FE - len(els))
         vals += ["dmax", "ysum", te_v, td_v, *dcs]
@@ -836,16 +998,29 @@ def generate_lane_source(
                 "VecB()",
             )
         )
-        L.extend(
-            _lane_dispatch(
-                lanes,
-                "excitation_base",
-                "t: wp.float64, rpm0: wp.float64",
-                "VecB",
-                "t, rpm0",
-                "VecB()",
+        if cache_excitation:
+            L.extend(
+                _lane_dispatch(
+                    lanes,
+                    "excite",
+                    f"TX: {tx_type}, TR: {tb_type}, slot: int, col: int, px: int, t: wp.float64, "
+                    f"rpm0: wp.float64, om0: REAL, i: int, {params}",
+                    "int",
+                    f"TX, TR, slot, col, px, t, rpm0, om0, i, {args}",
+                    "0",
+                )
             )
-        )
+        else:
+            L.extend(
+                _lane_dispatch(
+                    lanes,
+                    "excitation_base",
+                    "t: wp.float64, rpm0: wp.float64",
+                    "VecB",
+                    "t, rpm0",
+                    "VecB()",
+                )
+            )
     else:
         L.extend(
             _lane_dispatch(
@@ -937,9 +1112,12 @@ def generate_lane_source(
     if stats_shared:
         a(f"    TS = wp.tile_zeros(shape=({n_stat}, BLOCK), dtype=REAL, storage='shared')")
         a("    " + publish("TS", "load_stats(lane, acc_mesh, acc_lsc, i)"))
-    if rotate:
+    if rotate and not cache_excitation:
         a(f"    TB = wp.tile_zeros(shape=({n_base}, BLOCK), dtype=REAL, storage='shared')")
+    if rotate:
         a(f"    TR = wp.tile_zeros(shape=({n_base}, BLOCK), dtype=REAL, storage='shared')")
+    if cache_excitation:
+        a("    TX = wp.tile_zeros(shape=(NX, 32), dtype=REAL, storage='shared')")
     a("    st0 = status[i]")
     a("    st = st0")
     a("    if not valid:")
@@ -955,14 +1133,30 @@ def generate_lane_source(
     a("    k = VecP()")
     if not acc_shared:
         a("    acc = VecP()")
-    a("    for step in range(step_begin, step_end):")
-    a("        t = wp.float64(step) * dt")
-    if rotate:
+    if not cache_excitation:
+        a("    for step in range(step_begin, step_end):")
+        a("        t = wp.float64(step) * dt")
+    if rotate and not cache_excitation:
         a("        " + publish("TB", "excitation_base(lane, t, rpm0)"))
+    if cache_excitation:
+        a("    # from one step early: that step only forms the launch's first time (see")
+        a("    # generate_lane_source), as every step forms its successor's start")
+        a("    for step in range(step_begin - 1, step_end):")
+        a("        t = wp.float64(step) * dt")
+        a("        # rows t + dt/2, and t + dt over the set that held t - dt (parity)")
+        a("        px = (step + 2) % 2")
+        a(f"        excite(lane, TX, TR, slot, tid, px, t, rpm0, om0, i, {args})")
+        a("        if step >= step_begin:")
+        body_from = len(L)
     a("        # classical RK4 in its low-storage form, as in the one-thread kernel; no vector")
     a("        # is assigned inside a branch (see _lane_dispatch)")
     a("        for rk in range(n_stages):")
     a("            cs = rk_c[rk]")
+    if cache_excitation:
+        a(
+            "            # which time the stage reads: t (the set of parity 1 - px), t + dt/2, t + dt"
+        )
+        a("            xs = wp.where(rk == 0, 1 + px, wp.where(rk == 3, 2 - px, 0))")
     y_now = "own_column(TY, tid)" if y_shared else "y"
     a(f"            ys = {y_now} + (cs * rdt) * k")
     a("            # exchange 1: stage coordinates")
@@ -1048,6 +1242,8 @@ def generate_lane_source(
         a(f"        y = wp.where(st == 0, y + rdt * {acc_now}, y)")
     a("        if st > 0 and st0 == 0 and fstep < wp.int64(0):")
     a("            fstep = wp.int64(step)")
+    if cache_excitation:
+        L[body_from:] = ["    " + x if x else x for x in L[body_from:]]
     a("    if valid:")
     a("        if lane == 0 and st0 == 0 and st > 0:")
     a("            status[inst] = st")

@@ -140,6 +140,7 @@ LANE_DEFAULTS = {
     "stats_shared": False,
     "stats_gather": False,
     "native_publish": False,
+    "cache_excitation": False,
 }
 #: environment variable: a JSON object of lane knobs that replace LANE_DEFAULTS for a
 #: process and its children, so that a benchmark can run a candidate layout through the
@@ -184,6 +185,8 @@ def _check_knobs(knobs: dict[str, object], where: str = "") -> None:
         raise ValueError(f"{where}balance must be one of {_BALANCES}, got {knobs['balance']!r}")
     if knobs["stats_shared"] and knobs["stats_gather"]:
         raise ValueError(f"{where}stats_gather and stats_shared exclude each other: choose one")
+    if knobs["cache_excitation"] and not knobs["rotate"]:
+        raise ValueError(f"{where}cache_excitation needs rotate (it rotates the step's angles)")
 
 
 #: what the one-thread layout is (it has none of the lane knobs)
@@ -196,6 +199,7 @@ _ONE_THREAD = {
     "stats_shared": False,
     "stats_gather": False,
     "native_publish": False,
+    "cache_excitation": False,
 }
 
 
@@ -226,12 +230,16 @@ class KernelLayout:
     stats_shared: bool | None = None
     stats_gather: bool | None = None
     native_publish: bool | None = None
+    cache_excitation: bool | None = None
 
     def __post_init__(self) -> None:
         fixed = _ONE_THREAD if self.lanes == 1 else lane_defaults()
         if self.stats_shared and self.stats_gather is None:
             # the gather is of the global accumulators, which stats_shared replaces
             object.__setattr__(self, "stats_gather", False)
+        if self.rotate is False and self.cache_excitation is None:
+            # the cache is formed by rotation: without rotate, no cache by default
+            object.__setattr__(self, "cache_excitation", False)
         for name, value in fixed.items():
             given = getattr(self, name)
             if given is None:
@@ -243,6 +251,9 @@ class KernelLayout:
         # only the stage times 0, 1/2 and 1
         if self.rotate and not set(RK4_C) <= {0.0, 0.5, 1.0}:
             raise ValueError(f"rotate needs stage times c in {{0, 1/2, 1}}, not {RK4_C}")
+        # the cache holds t + dt/2 for stages 2 and 3 and t + dt for stage 4 (and 1)
+        if self.cache_excitation and tuple(RK4_C) != (0.0, 0.5, 0.5, 1.0):
+            raise ValueError(f"cache_excitation needs stage times (0, 1/2, 1/2, 1), not {RK4_C}")
 
     def module_name(self, spec: KernelSpec, precision: str) -> str:
         """Python module name of the generated kernel (Warp's cache folders start
@@ -262,6 +273,7 @@ class KernelLayout:
                 ("st", self.stats_shared),
                 ("ga", self.stats_gather),
                 ("np", self.native_publish),
+                ("xc", self.cache_excitation),
             )
             if on
         )
@@ -279,6 +291,7 @@ class KernelLayout:
             acc_shared=self.acc_shared,
             y_shared=self.y_shared,
             stats_shared=self.stats_shared,
+            cache_excitation=self.cache_excitation,
         )
         real = 4 if precision == "fp32" else 8
         return sum(rows.values()) * WARP_SIZE * self.lanes * real
@@ -365,7 +378,7 @@ _STATIC_SMEM = 1024
 
 #: default-on knobs given up, in this order, where a device's shared memory is too small
 #: for the default layout's tiles (the least measured gain first)
-_SHED_ORDER = ("stats_shared", "acc_shared", "rotate")
+_SHED_ORDER = ("stats_shared", "cache_excitation", "acc_shared", "rotate")
 
 
 def fit_shared_memory(
@@ -392,6 +405,8 @@ def fit_shared_memory(
     extra = {k: v for k, v in (defaults or {}).items() if k not in given}
     if knobs.get("stats_gather") and extra.get("stats_shared"):
         extra.pop("stats_shared")
+    if knobs.get("rotate") is False and extra.get("cache_excitation"):
+        extra.pop("cache_excitation")
     knobs = {**knobs, **extra}
     layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
     dropped: list[str] = []
@@ -400,6 +415,8 @@ def fit_shared_memory(
     for name in _SHED_ORDER:
         if layout.shared_bytes(spec, precision) <= limit:
             break
+        if name == "rotate" and layout.cache_excitation:
+            continue  # the cache is formed by rotation
         if name not in given and getattr(layout, name):
             knobs = {**knobs, name: False}
             layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
@@ -421,8 +438,8 @@ class BatchedRK4:
     2..8 split each instance's state and forces over that many warps of a block
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
     compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
-    ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather`` and
-    ``native_publish`` are the lane layout's knobs
+    ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
+    ``native_publish`` and ``cache_excitation`` are the lane layout's knobs
     (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
     CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
     for testing. ``defaults``: knobs in place of :data:`LANE_DEFAULTS` where the caller
@@ -446,6 +463,7 @@ class BatchedRK4:
         stats_shared: bool | None = None,
         stats_gather: bool | None = None,
         native_publish: bool | None = None,
+        cache_excitation: bool | None = None,
         defaults: dict[str, object] | None = None,
     ):
         device = resolve_device(device)
@@ -471,6 +489,7 @@ class BatchedRK4:
             "stats_shared": stats_shared,
             "stats_gather": stats_gather,
             "native_publish": native_publish,
+            "cache_excitation": cache_excitation,
         }
         limit = None
         if device.startswith("cuda") and lanes > 1:

@@ -71,6 +71,8 @@ LAYOUTS = {
     "yshared": {"y_shared": True, "stats_shared": True, "native_publish": True},
     # warp_scsg.simulate.LAYOUT_PRESETS: what `simulation.layout = "throughput"` runs
     "throughput": LAYOUT_PRESETS["throughput"],
+    # the excitation formed twice a step and cached (its own cells written natively)
+    "cached": {"cache_excitation": True},
 }
 
 
@@ -139,6 +141,14 @@ def test_layout_defaults_and_refusals():
     assert KernelLayout(4, stats_shared=True).stats_gather is False
     with pytest.raises(ValueError, match="exclude each other"):
         KernelLayout(4, stats_shared=True, stats_gather=True)
+    # the cache is formed by rotating the step's angles: no cache without rotate
+    assert KernelLayout(4, rotate=False).cache_excitation is False
+    assert KernelLayout(4, cache_excitation=True).rotate is True
+    with pytest.raises(ValueError, match="cache_excitation needs rotate"):
+        KernelLayout(4, rotate=False, cache_excitation=True)
+    with pytest.raises(ValueError, match="needs rotate"):
+        spec = kernel_spec(get_model(ws.load_params()))
+        generate_lane_source(spec, "fp32", 4, cache_excitation=True)
 
 
 def test_unknown_layout_option_is_refused(params):
@@ -173,6 +183,21 @@ def test_layout_shed_to_fit_shared_memory(model):
         fit_shared_memory(spec, "fp32", 4, dict(free), 1000)
     # one thread per instance has no tiles
     assert fit_shared_memory(spec, "fp64", 1, {}, 1000) == (KernelLayout(1), ())
+    # a cache from a preset is shed first (after stats_shared), and rotate, which it
+    # needs, is not shed while a cache the caller asked for stays
+    cached = KernelLayout(4, cache_excitation=True).shared_bytes(spec, "fp64")
+    assert cached > full
+    preset = {"cache_excitation": True}
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), cached, preset)
+    assert lay.cache_excitation and dropped == ()
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), full, preset)
+    assert not lay.cache_excitation and lay.rotate and dropped == ("cache_excitation",)
+    asked = {**free, "cache_excitation": True}
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, asked, cached - 1)
+    assert lay.cache_excitation and lay.rotate and dropped == ("acc_shared",)
+    # a caller's rotate=False drops a preset's cache rather than refusing
+    lay, _ = fit_shared_memory(spec, "fp64", 4, {**free, "rotate": False}, None, preset)
+    assert not lay.cache_excitation and not lay.rotate
 
 
 @pytest.mark.parametrize("precision, tol", [("fp32", 5e-7), ("fp64", 2e-15)])
