@@ -140,6 +140,11 @@ def main() -> None:
     ap.add_argument("--sizes", default="300000,1000000")
     ap.add_argument("--steps", default="174,580,1700,5090")
     ap.add_argument("--device", default="cuda:0")
+    ap.add_argument(
+        "--windows",
+        default=",".join(_WINDOWS),
+        help=f"when the statistics start, of {list(_WINDOWS)} (comma-separated)",
+    )
     ap.add_argument("--out", default="")
     ap.add_argument("--precompile", action="store_true", help="only build the sm_90 binaries")
     a = ap.parse_args()
@@ -154,6 +159,10 @@ def main() -> None:
     div = params.simulation.divergence_deflection
     ki, y0, _ = _pool(model, params)
     sizes = [int(float(s)) for s in a.sizes.split(",")]
+    windows = [w for w in a.windows.split(",") if w]
+    unknown = sorted(set(windows) - set(_WINDOWS))
+    if unknown or not windows:
+        raise SystemExit(f"--windows: unknown {unknown or windows} (known: {list(_WINDOWS)})")
     step_counts = [int(float(s)) for s in a.steps.split(",")]
     if a.precompile:
         import warp as wp
@@ -179,7 +188,8 @@ def main() -> None:
         row: dict[str, Any] = {**v, "variant": text, "label": label, "rows": []}
         for n in sizes:
             for steps in step_counts:
-                for name, window in _WINDOWS.items():
+                for name in windows:
+                    window = _WINDOWS[name]
                     t = time.perf_counter()
                     r = timed(integ, ki, y0, n, steps, window(steps), dt=dt, divergence=div)
                     r["statistics"] = name
