@@ -55,6 +55,8 @@ _FLAGS = {
     "nonp": ("native_publish", False),
     "xc": ("cache_excitation", True),
     "noxc": ("cache_excitation", False),
+    "xs": ("spread_excitation", True),
+    "noxs": ("spread_excitation", False),
 }
 
 
@@ -68,8 +70,8 @@ def _variant(text: str) -> dict[str, Any]:
     statistics accumulated in shared memory during a launch), 'ga' (a lane's per-step
     statistics read into locals at once and written back after), 'np' (the exchange
     tiles written by a native snippet at compile-time offsets), 'xc' (the meshes'
-    excitation formed at the two new times of a step and cached; not with 'rot', which
-    it turns off where not named); 'no' + flag turns one
+    excitation formed at the two new times of a step and cached; needs 'rot'), 'xs' (with 'xc': each lane forms the cached
+    excitation of an equal share of the meshes, not of its own); 'no' + flag turns one
     off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
     before LANE_DEFAULTS."""
     parts = text.split(":")

@@ -331,6 +331,7 @@ def layout_label(v: dict[str, Any]) -> str:
         ("stats_gather", "statistics gathered"),
         ("native_publish", "native publish"),
         ("cache_excitation", "excitation cached"),
+        ("spread_excitation", "excitation spread"),
     ):
         if v.get(knob):
             words.append(text)

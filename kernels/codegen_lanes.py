@@ -260,21 +260,43 @@ def _even_split(cost: list[float], entries: list[int], lanes: int, cap: int) -> 
     return best
 
 
-def _lane_groups(spec: KernelSpec, part: LanePartition, ln: int) -> list:
-    """Excitation groups lane ``ln`` needs, in trig-vector order."""
+def _lane_groups(
+    spec: KernelSpec, part: LanePartition, ln: int, spread_excitation: bool = False
+) -> list:
+    """Excitation groups lane ``ln`` needs, in trig-vector order: for its elements' forces,
+    or (``spread_excitation``) for the excitation it forms (:func:`_excite_jobs`)."""
+    if spread_excitation:
+        meshes, drum = _excite_jobs(spec, part, True)[ln]
+    else:
+        meshes, drum = _lane_meshes(spec, part, ln), ln == part.lane_c4
     need: set[int] = set()
-    for e in part.elements[ln]:
-        m = spec.el_mesh[e]
-        if m < 0:
-            continue
+    for m in meshes:
         need.update(range(6 * spec.mesh_stage[m], 6 * spec.mesh_stage[m] + 6))
         for c in spec.mesh_channels[m]:
             base = TRIG_LAYOUT["channel"] + 2 * c
             need.update((base, base + 1))
-    if ln == part.lane_c4:
+    if drum:
         base = TRIG_LAYOUT["drum"]
         need.update(range(base, base + 2 * spec.drum_harmonics))
     return [g for g in excitation_groups(spec) if set(group_entries(spec, g)) & need]
+
+
+def _excite_jobs(
+    spec: KernelSpec, part: LanePartition, spread: bool
+) -> list[tuple[list[int], bool]]:
+    """(meshes, drum) whose cached excitation each lane forms (``cache_excitation``): its
+    own meshes and, on the drum's lane, the drum torque; or (``spread``) the meshes in
+    their order split into runs of equal length, as far as they go, with the drum torque
+    on the lane with the fewest. The excitation is formed between two block barriers,
+    so the lane with the most sets the pace: with the default partition the owners
+    have 2 / 4 / 8 / 8 of the 22 meshes, spread 6 / 5 (and the drum) / 5 / 6."""
+    if not spread:
+        return [(_lane_meshes(spec, part, ln), ln == part.lane_c4) for ln in range(part.lanes)]
+    n = len(spec.mesh_stage)
+    cuts = [round(j * n / part.lanes) for j in range(part.lanes + 1)]
+    runs = [list(range(cuts[j], cuts[j + 1])) for j in range(part.lanes)]
+    drum = min(range(part.lanes), key=lambda j: (len(runs[j]), j))
+    return [(runs[j], j == drum) for j in range(part.lanes)]
 
 
 def _lsc_lanes(lanes: int) -> list[int]:
@@ -309,6 +331,7 @@ def tile_rows(
     y_shared: bool = False,
     stats_shared: bool = False,
     cache_excitation: bool = False,
+    spread_excitation: bool = False,
 ) -> dict[str, int]:
     """Rows of each shared-memory tile of the lane kernel (each ``32 * lanes`` columns
     of the kernel's real): T1 stage state, T2 forces, TA accumulator, TY step-start
@@ -316,7 +339,8 @@ def tile_rows(
     (32 columns wide: given here in rows of ``32 * lanes``, rounded up; 0 where the
     layout has none)."""
     part = partition(spec, lanes, balance)
-    n_groups = max(len(_lane_groups(spec, part, ln)) for ln in range(lanes))
+    spread = cache_excitation and spread_excitation
+    n_groups = max(len(_lane_groups(spec, part, ln, spread)) for ln in range(lanes))
     P1 = part.n_entries
     return {
         "T1": P1,
@@ -524,6 +548,7 @@ def _cached_excitation_func(
     groups: list,
     slot: dict[int, int],
     params: str,
+    spread: bool = False,
 ) -> list[str]:
     """``excite_<ln>``: lane ``ln``'s excitation at t + dt/2 and t + dt into its rows of
     the tile TX (``cache_excitation``, :func:`_excitation_layout`): each angle's sine and
@@ -531,26 +556,30 @@ def _cached_excitation_func(
     constants of tile TR, as ``rotate`` does), then k, e and de of each of its meshes
     (:func:`codegen.mesh_excitation_lines`) at both times, and the drum torque on the
     drum's lane. ``px`` (the step's parity) picks which of the lane's two full-step
-    sets t + dt goes to; the other holds t."""
-    meshes = _lane_meshes(spec, part, ln)
-    first = _excitation_layout(spec, part)[0][ln]
-    n = _excitation_rows(spec, part, ln)
+    sets t + dt goes to; the other holds t. ``spread``: the lane forms the meshes of
+    :func:`_excite_jobs` instead, into their owners' cells (the same instance's column),
+    which a block barrier separates from every read."""
+    meshes, drum = _excite_jobs(spec, part, spread)[ln]
+    firsts = _excitation_layout(spec, part)[0]
+    owner = {m: part.local_element(spec.el_mesh.index(m))[0] for m in meshes}
+    owners = sorted(set(owner.values()) | ({part.lane_c4} if drum else set()))
     tb = f"wp.tile(dtype=REAL, shape=({2 * max(len(groups), 1)}, BLOCK))"
     L = [
         "@wp.func",
         f"def excite_{ln}(TX: wp.tile(dtype=REAL, shape=(NX, 32)), TR: {tb}, slot: int, "
         f"col: int, px: int, t: wp.float64, rpm0: wp.float64, om0: REAL, i: int, {params}):",
-        f'    """Lane {ln}: k [N/m], e [m] and de [m/s] of each of its meshes'
-        + (", and T_drum [N m]," if ln == part.lane_c4 else "")
-        + ' at t + dt/2 and t + dt [s], into its rows of TX."""',
+        f'    """Lane {ln}: k [N/m], e [m] and de [m/s] of meshes {meshes}'
+        + (", and T_drum [N m]," if drum else "")
+        + ' at t + dt/2 and t + dt [s], into their owners\' rows of TX."""',
     ]
     for arr in INPUT_NAMES:
         L.append(f"    i_{arr} = wp.min(i, {arr}.shape[1] - 1)")
     stages = sorted({spec.mesh_stage[m] for m in meshes})
     chans = sorted({c for m in meshes for c in spec.mesh_channels[m]})
     L += _frequency_lines(spec, stages, chans)
-    L.append(f"    rh = {first}")
-    L.append(f"    rf = {first} + {n} * (2 - px)")
+    for o in owners:
+        L.append(f"    rh{o} = {firsts[o]}")
+        L.append(f"    rf{o} = {firsts[o]} + {_excitation_rows(spec, part, o)} * (2 - px)")
     for q, g in enumerate(groups):
         L += [
             f"    sb, cb = sincos_turns(rpm0 * wp.float64({group_freq(spec, g)!r}) * t)",
@@ -567,15 +596,19 @@ def _cached_excitation_func(
             "    c1 = cb * cf - sb * sf",
         ]
         L += fill_group_lines(spec, g, lambda e: f"tf{slot[e]}")
-    for q, m in enumerate(meshes):
-        for tag, row in (("h", "rh"), ("f", "rf")):
+    for m in meshes:
+        o = owner[m]
+        q = _lane_meshes(spec, part, o).index(m)
+        for tag in ("h", "f"):
             L += mesh_excitation_lines(spec, m, lambda g, tag=tag: f"t{tag}{slot[g]}")
             for j, name in enumerate(("k", "e", "de")):
-                L.append(f"    store_x(TX, {row} + {3 * q + j}, slot, {name})")
-    if ln == part.lane_c4:
-        for tag, row in (("h", "rh"), ("f", "rf")):
+                L.append(f"    store_x(TX, r{tag}{o} + {3 * q + j}, slot, {name})")
+    if drum:
+        c4 = part.lane_c4
+        for tag in ("h", "f"):
             L.append(drum_torque_line(spec, lambda g, tag=tag: f"t{tag}{slot[g]}"))
-            L.append(f"    store_x(TX, {row} + {3 * len(meshes)}, slot, td)")
+            q = 3 * len(_lane_meshes(spec, part, c4))
+            L.append(f"    store_x(TX, r{tag}{c4} + {q}, slot, td)")
     L += ["    return 0", "", ""]
     return L
 
@@ -595,6 +628,7 @@ def generate_lane_source(
     stats_gather: bool = False,
     native_publish: bool = False,
     cache_excitation: bool = False,
+    spread_excitation: bool = False,
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
@@ -643,8 +677,12 @@ def generate_lane_source(
     mesh) at all four stages. A thread reads only its own cells, so they need no
     barrier. The step loop starts one step early, at ``step_begin - 1``, to form t for
     the launch's first step, and runs no stage there. The same formulas at the same
-    times, so the same numbers to rounding.
+    times, so the same numbers to rounding. ``spread_excitation`` (with
+    ``cache_excitation``): the lanes form the excitation of equal shares of the meshes,
+    not of their own (:func:`_excite_jobs`).
     """
+    if spread_excitation and not cache_excitation:
+        raise ValueError("spread_excitation spreads the cached excitation: needs cache_excitation")
     if cache_excitation and not rotate:
         raise ValueError("cache_excitation rotates the angles from the step's start: needs rotate")
     if stats_shared and stats_gather:
@@ -662,7 +700,8 @@ def generate_lane_source(
     R_DMAX, R_YSUM, R_TE, R_TD, R_DC = FE, FE + 1, FE + 2, FE + 3, FE + 4
     P2 = FE + 8
     state_of = {d: j for j, d in enumerate(spec.w_dofs)}
-    groups = [_lane_groups(spec, part, ln) for ln in range(lanes)]
+    spread = cache_excitation and spread_excitation
+    groups = [_lane_groups(spec, part, ln, spread) for ln in range(lanes)]
     slots = []
     for ln in range(lanes):
         entries = [x for g in groups[ln] for x in group_entries(spec, g)]
@@ -824,7 +863,7 @@ def generate_lane_source(
         if rotate:
             L.extend(_rotation_funcs(spec, ln, groups[ln]))
         if cache_excitation:
-            L.extend(_cached_excitation_func(spec, part, ln, groups[ln], slots[ln], params))
+            L.extend(_cached_excitation_func(spec, part, ln, groups[ln], slots[ln], params, spread))
         elif rotate:
             pass
         else:

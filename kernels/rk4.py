@@ -141,6 +141,7 @@ LANE_DEFAULTS = {
     "stats_gather": False,
     "native_publish": False,
     "cache_excitation": False,
+    "spread_excitation": False,
 }
 #: environment variable: a JSON object of lane knobs that replace LANE_DEFAULTS for a
 #: process and its children, so that a benchmark can run a candidate layout through the
@@ -187,6 +188,8 @@ def _check_knobs(knobs: dict[str, object], where: str = "") -> None:
         raise ValueError(f"{where}stats_gather and stats_shared exclude each other: choose one")
     if knobs["cache_excitation"] and not knobs["rotate"]:
         raise ValueError(f"{where}cache_excitation needs rotate (it rotates the step's angles)")
+    if knobs["spread_excitation"] and not knobs["cache_excitation"]:
+        raise ValueError(f"{where}spread_excitation needs cache_excitation (it spreads the cache)")
 
 
 #: what the one-thread layout is (it has none of the lane knobs)
@@ -200,6 +203,7 @@ _ONE_THREAD = {
     "stats_gather": False,
     "native_publish": False,
     "cache_excitation": False,
+    "spread_excitation": False,
 }
 
 
@@ -231,6 +235,7 @@ class KernelLayout:
     stats_gather: bool | None = None
     native_publish: bool | None = None
     cache_excitation: bool | None = None
+    spread_excitation: bool | None = None
 
     def __post_init__(self) -> None:
         fixed = _ONE_THREAD if self.lanes == 1 else lane_defaults()
@@ -240,6 +245,8 @@ class KernelLayout:
         if self.rotate is False and self.cache_excitation is None:
             # the cache is formed by rotation: without rotate, no cache by default
             object.__setattr__(self, "cache_excitation", False)
+        if self.cache_excitation is False and self.spread_excitation is None:
+            object.__setattr__(self, "spread_excitation", False)
         for name, value in fixed.items():
             given = getattr(self, name)
             if given is None:
@@ -274,6 +281,7 @@ class KernelLayout:
                 ("ga", self.stats_gather),
                 ("np", self.native_publish),
                 ("xc", self.cache_excitation),
+                ("xs", self.spread_excitation),
             )
             if on
         )
@@ -292,6 +300,7 @@ class KernelLayout:
             y_shared=self.y_shared,
             stats_shared=self.stats_shared,
             cache_excitation=self.cache_excitation,
+            spread_excitation=self.spread_excitation,
         )
         real = 4 if precision == "fp32" else 8
         return sum(rows.values()) * WARP_SIZE * self.lanes * real
@@ -407,6 +416,8 @@ def fit_shared_memory(
         extra.pop("stats_shared")
     if knobs.get("rotate") is False and extra.get("cache_excitation"):
         extra.pop("cache_excitation")
+    if extra.get("spread_excitation") and not {**knobs, **extra}.get("cache_excitation"):
+        extra.pop("spread_excitation")
     knobs = {**knobs, **extra}
     layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
     dropped: list[str] = []
@@ -417,8 +428,12 @@ def fit_shared_memory(
             break
         if name == "rotate" and layout.cache_excitation:
             continue  # the cache is formed by rotation
+        if name == "cache_excitation" and "spread_excitation" in given and layout.spread_excitation:
+            continue  # the caller's spread needs the cache
         if name not in given and getattr(layout, name):
             knobs = {**knobs, name: False}
+            if name == "cache_excitation":
+                knobs["spread_excitation"] = False
             layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
             dropped.append(name)
     need = layout.shared_bytes(spec, precision)
@@ -439,7 +454,8 @@ class BatchedRK4:
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
     compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
     ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
-    ``native_publish`` and ``cache_excitation`` are the lane layout's knobs
+    ``native_publish``, ``cache_excitation`` and ``spread_excitation`` are the lane
+    layout's knobs
     (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
     CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
     for testing. ``defaults``: knobs in place of :data:`LANE_DEFAULTS` where the caller
@@ -464,6 +480,7 @@ class BatchedRK4:
         stats_gather: bool | None = None,
         native_publish: bool | None = None,
         cache_excitation: bool | None = None,
+        spread_excitation: bool | None = None,
         defaults: dict[str, object] | None = None,
     ):
         device = resolve_device(device)
@@ -490,6 +507,7 @@ class BatchedRK4:
             "stats_gather": stats_gather,
             "native_publish": native_publish,
             "cache_excitation": cache_excitation,
+            "spread_excitation": spread_excitation,
         }
         limit = None
         if device.startswith("cuda") and lanes > 1:

@@ -73,6 +73,8 @@ LAYOUTS = {
     "throughput": LAYOUT_PRESETS["throughput"],
     # the excitation formed twice a step and cached (its own cells written natively)
     "cached": {"cache_excitation": True},
+    # ... and spread over the lanes: a lane forms other lanes' meshes, across a barrier
+    "spread": {"cache_excitation": True, "spread_excitation": True, "stats_shared": True},
 }
 
 
@@ -125,6 +127,23 @@ def test_partition_covers_everything_once(model, balance):
         partition(spec, 4, "random")
 
 
+@pytest.mark.parametrize("lanes", [2, 4, 8])
+def test_cached_excitation_jobs_cover_every_mesh_once(model, lanes):
+    """Owned or spread, every mesh's excitation and the drum torque are formed by exactly
+    one lane, and spread, no lane forms more than its share."""
+    from warp_scsg.kernels.codegen_lanes import _excite_jobs
+
+    spec = kernel_spec(model)
+    part = partition(spec, lanes, "even")
+    n = len(spec.mesh_stage)
+    for spread in (False, True):
+        jobs = _excite_jobs(spec, part, spread)
+        assert sorted(m for meshes, _ in jobs for m in meshes) == list(range(n))
+        assert sum(drum for _, drum in jobs) == 1
+    counts = [len(meshes) for meshes, _ in _excite_jobs(spec, part, True)]
+    assert max(counts) <= -(-n // lanes) and min(counts) >= n // lanes
+
+
 def test_layout_defaults_and_refusals():
     lay = KernelLayout(4)
     for k, v in LANE_DEFAULTS.items():
@@ -146,6 +165,9 @@ def test_layout_defaults_and_refusals():
     assert KernelLayout(4, cache_excitation=True).rotate is True
     with pytest.raises(ValueError, match="cache_excitation needs rotate"):
         KernelLayout(4, rotate=False, cache_excitation=True)
+    assert KernelLayout(4).spread_excitation is False
+    with pytest.raises(ValueError, match="spread_excitation needs cache_excitation"):
+        KernelLayout(4, spread_excitation=True)
     with pytest.raises(ValueError, match="needs rotate"):
         spec = kernel_spec(get_model(ws.load_params()))
         generate_lane_source(spec, "fp32", 4, cache_excitation=True)
@@ -198,6 +220,12 @@ def test_layout_shed_to_fit_shared_memory(model):
     # a caller's rotate=False drops a preset's cache rather than refusing
     lay, _ = fit_shared_memory(spec, "fp64", 4, {**free, "rotate": False}, None, preset)
     assert not lay.cache_excitation and not lay.rotate
+    # a preset's spread goes with its cache, shed or dropped
+    spread = {"cache_excitation": True, "spread_excitation": True}
+    lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), full, spread)
+    assert dropped == ("cache_excitation",) and not lay.spread_excitation
+    lay, _ = fit_shared_memory(spec, "fp64", 4, {**free, "rotate": False}, None, spread)
+    assert not lay.cache_excitation and not lay.spread_excitation
 
 
 @pytest.mark.parametrize("precision, tol", [("fp32", 5e-7), ("fp64", 2e-15)])
