@@ -70,8 +70,9 @@ def _variant(text: str) -> dict[str, Any]:
     statistics accumulated in shared memory during a launch), 'ga' (a lane's per-step
     statistics read into locals at once and written back after), 'np' (the exchange
     tiles written by a native snippet at compile-time offsets), 'xc' (the meshes'
-    excitation formed at the two new times of a step and cached; needs 'rot'), 'xs' (with 'xc': each lane forms the cached
-    excitation of an equal share of the meshes, not of its own); 'no' + flag turns one
+    excitation formed at the two new times of a step and cached; needs 'rot'), 'xs'
+    (with 'xc': each lane forms the cached excitation of an equal share of the meshes,
+    not of its own); 'no' + flag turns one
     off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
     before LANE_DEFAULTS."""
     parts = text.split(":")
