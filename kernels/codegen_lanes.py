@@ -461,11 +461,12 @@ def _lane_dispatch(lanes: int, name: str, sig: str, ret: str, call: str, default
     return L
 
 
-def _rotation_funcs(spec: KernelSpec, ln: int, groups: list) -> list[str]:
+def _rotation_funcs(spec: KernelSpec, ln: int, groups: list, base: bool = True) -> list[str]:
     """Lane ``ln``'s rotation constants (cos, sin over half a step, fp64 then cast) and
     step-start excitation (sin, cos at t), a pair of rows per group (``rotate``); the
     rotated stage values are written into the force phase (:func:`_rotated_group_lines`).
-    The two loops differ in time, precision and order, so they stay apart."""
+    The two loops differ in time, precision and order, so they stay apart. ``base``
+    False: the rotation constants only (``cache_excitation`` forms the base itself)."""
     L = ["@wp.func", f"def rotation_{ln}(rpm0: wp.float64, dt: wp.float64) -> VecB:"]
     L.append(f'    """cos, sin of half a step dt/2 [s] of each angle lane {ln} needs (fp64)."""')
     L += ["    h = wp.float64(0.5) * dt", "    r = VecB()"]
@@ -476,6 +477,8 @@ def _rotation_funcs(spec: KernelSpec, ln: int, groups: list) -> list[str]:
             f"    r[{2 * q + 1}] = REAL(sn)",
         ]
     L += ["    return r", "", ""]
+    if not base:
+        return L
     L += ["@wp.func", f"def excitation_base_{ln}(t: wp.float64, rpm0: wp.float64) -> VecB:"]
     L.append(f'    """sin, cos of the fundamental of each angle lane {ln} needs at t [s]."""')
     L += ["    b = VecB()"]
@@ -549,6 +552,7 @@ def _cached_excitation_func(
     slot: dict[int, int],
     params: str,
     spread: bool = False,
+    tr_rows: int = 2,
 ) -> list[str]:
     """``excite_<ln>``: lane ``ln``'s excitation at t + dt/2 and t + dt into its rows of
     the tile TX (``cache_excitation``, :func:`_excitation_layout`): each angle's sine and
@@ -558,12 +562,12 @@ def _cached_excitation_func(
     drum's lane. ``px`` (the step's parity) picks which of the lane's two full-step
     sets t + dt goes to; the other holds t. ``spread``: the lane forms the meshes of
     :func:`_excite_jobs` instead, into their owners' cells (the same instance's column),
-    which a block barrier separates from every read."""
+    which a block barrier separates from every read. ``tr_rows``: the rows of tile TR."""
     meshes, drum = _excite_jobs(spec, part, spread)[ln]
     firsts = _excitation_layout(spec, part)[0]
     owner = {m: part.local_element(spec.el_mesh.index(m))[0] for m in meshes}
     owners = sorted(set(owner.values()) | ({part.lane_c4} if drum else set()))
-    tb = f"wp.tile(dtype=REAL, shape=({2 * max(len(groups), 1)}, BLOCK))"
+    tb = f"wp.tile(dtype=REAL, shape=({tr_rows}, BLOCK))"
     L = [
         "@wp.func",
         f"def excite_{ln}(TX: wp.tile(dtype=REAL, shape=(NX, 32)), TR: {tb}, slot: int, "
@@ -861,12 +865,14 @@ def generate_lane_source(
             a("")
         # ---- excitation angles this lane needs
         if rotate:
-            L.extend(_rotation_funcs(spec, ln, groups[ln]))
+            L.extend(_rotation_funcs(spec, ln, groups[ln], base=not cache_excitation))
         if cache_excitation:
-            L.extend(_cached_excitation_func(spec, part, ln, groups[ln], slots[ln], params, spread))
-        elif rotate:
-            pass
-        else:
+            L.extend(
+                _cached_excitation_func(
+                    spec, part, ln, groups[ln], slots[ln], params, spread, n_base
+                )
+            )
+        elif not rotate:
             a("@wp.func")
             a(f"def excitation_{ln}(t: wp.float64, rpm0: wp.float64) -> VecT:")
             a(f'    """sin/cos of the excitation angles lane {ln} needs at time t [s]."""')

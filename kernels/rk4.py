@@ -167,6 +167,11 @@ def lane_defaults() -> dict[str, object]:
         if not isinstance(v, kind):
             raise ValueError(f"{LANE_DEFAULTS_ENV}: {k} must be a {kind.__name__}, got {v!r}")
     merged = {**LANE_DEFAULTS, **over}
+    # as in KernelLayout: the spread brings the cache, the cache rotate, unless set
+    if merged["spread_excitation"] and "cache_excitation" not in over:
+        merged["cache_excitation"] = True
+    if merged["cache_excitation"] and "rotate" not in over:
+        merged["rotate"] = True
     _check_knobs(merged, f"{LANE_DEFAULTS_ENV}: ")
     return merged
 
@@ -242,8 +247,13 @@ class KernelLayout:
         if self.stats_shared and self.stats_gather is None:
             # the gather is of the global accumulators, which stats_shared replaces
             object.__setattr__(self, "stats_gather", False)
+        # a knob asked for brings what it needs (spread: the cache; the cache: rotate),
+        # and one turned off takes what needs it with it, where those were left None
+        if self.spread_excitation and self.cache_excitation is None:
+            object.__setattr__(self, "cache_excitation", True)
+        if self.cache_excitation and self.rotate is None:
+            object.__setattr__(self, "rotate", True)
         if self.rotate is False and self.cache_excitation is None:
-            # the cache is formed by rotation: without rotate, no cache by default
             object.__setattr__(self, "cache_excitation", False)
         if self.cache_excitation is False and self.spread_excitation is None:
             object.__setattr__(self, "spread_excitation", False)
@@ -414,10 +424,17 @@ def fit_shared_memory(
     extra = {k: v for k, v in (defaults or {}).items() if k not in given}
     if knobs.get("stats_gather") and extra.get("stats_shared"):
         extra.pop("stats_shared")
-    if knobs.get("rotate") is False and extra.get("cache_excitation"):
-        extra.pop("cache_excitation")
-    if extra.get("spread_excitation") and not {**knobs, **extra}.get("cache_excitation"):
-        extra.pop("spread_excitation")
+    # the excitation cache needs rotate, and its spread the cache: a caller's knob wins
+    # over a default on either side of that chain
+    if knobs.get("rotate") is False or knobs.get("cache_excitation") is False:
+        for name in ("cache_excitation", "spread_excitation"):
+            if extra.get(name):
+                extra.pop(name)
+    if knobs.get("cache_excitation") or knobs.get("spread_excitation"):
+        if extra.get("rotate") is False:
+            extra.pop("rotate")
+        if knobs.get("spread_excitation") and extra.get("cache_excitation") is False:
+            extra.pop("cache_excitation")
     knobs = {**knobs, **extra}
     layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
     dropped: list[str] = []
@@ -432,10 +449,11 @@ def fit_shared_memory(
             continue  # the caller's spread needs the cache
         if name not in given and getattr(layout, name):
             knobs = {**knobs, name: False}
-            if name == "cache_excitation":
-                knobs["spread_excitation"] = False
-            layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
             dropped.append(name)
+            if name == "cache_excitation" and layout.spread_excitation:
+                knobs["spread_excitation"] = False  # it spreads the cache
+                dropped.append("spread_excitation")
+            layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
     need = layout.shared_bytes(spec, precision)
     if need > limit:
         raise SharedMemoryError(

@@ -73,8 +73,16 @@ LAYOUTS = {
     "throughput": LAYOUT_PRESETS["throughput"],
     # the excitation formed twice a step and cached (its own cells written natively)
     "cached": {"cache_excitation": True},
-    # ... and spread over the lanes: a lane forms other lanes' meshes, across a barrier
-    "spread": {"cache_excitation": True, "spread_excitation": True, "stats_shared": True},
+    # ... and spread over the lanes: a lane forms other lanes' meshes, across a barrier;
+    # with the scattered partition the writers are both below and above their readers
+    # (Warp's CPU fibers resume in thread order after a barrier, so with "even", where
+    # every write goes to a higher lane, a missing barrier would hardly show)
+    "spread": {
+        "cache_excitation": True,
+        "spread_excitation": True,
+        "stats_shared": True,
+        "balance": "lpt",
+    },
 }
 
 
@@ -166,8 +174,11 @@ def test_layout_defaults_and_refusals():
     with pytest.raises(ValueError, match="cache_excitation needs rotate"):
         KernelLayout(4, rotate=False, cache_excitation=True)
     assert KernelLayout(4).spread_excitation is False
+    # a knob asked for brings what it needs, unless the caller turned that off
+    lay = KernelLayout(4, spread_excitation=True)
+    assert lay.cache_excitation and lay.rotate
     with pytest.raises(ValueError, match="spread_excitation needs cache_excitation"):
-        KernelLayout(4, spread_excitation=True)
+        KernelLayout(4, spread_excitation=True, cache_excitation=False)
     with pytest.raises(ValueError, match="needs rotate"):
         spec = kernel_spec(get_model(ws.load_params()))
         generate_lane_source(spec, "fp32", 4, cache_excitation=True)
@@ -223,9 +234,21 @@ def test_layout_shed_to_fit_shared_memory(model):
     # a preset's spread goes with its cache, shed or dropped
     spread = {"cache_excitation": True, "spread_excitation": True}
     lay, dropped = fit_shared_memory(spec, "fp64", 4, dict(free), full, spread)
-    assert dropped == ("cache_excitation",) and not lay.spread_excitation
+    assert dropped == ("cache_excitation", "spread_excitation") and not lay.spread_excitation
     lay, _ = fit_shared_memory(spec, "fp64", 4, {**free, "rotate": False}, None, spread)
     assert not lay.cache_excitation and not lay.spread_excitation
+    # rotate is never shed under a cache the caller asked for: too small is refused
+    lean = KernelLayout(4, cache_excitation=True, acc_shared=False).shared_bytes(spec, "fp64")
+    with pytest.raises(ValueError, match=r"needs \d+ B of shared memory a block"):
+        fit_shared_memory(spec, "fp64", 4, asked, lean - 1)
+    # nor the cache under a spread the caller asked for (the preset's cache kept)
+    lay, dropped = fit_shared_memory(
+        spec, "fp64", 4, {**free, "spread_excitation": True}, cached, spread
+    )
+    assert lay.cache_excitation and lay.spread_excitation and lay.rotate
+    # a caller's cache wins over a preset's rotate=False
+    lay, _ = fit_shared_memory(spec, "fp64", 4, asked, None, {"rotate": False})
+    assert lay.cache_excitation and lay.rotate
 
 
 @pytest.mark.parametrize("precision, tol", [("fp32", 5e-7), ("fp64", 2e-15)])
@@ -283,8 +306,10 @@ def test_sincos_turns_against_numpy(tmp_path, precision, tol):
 def test_fp64_lanes_equal_one_thread(fp64_pair):
     """Same model, same arithmetic up to the order of a few sums (and, rotated, the
     excitation's sine and cosine to a few ulp): fp64 agrees to 1e-10."""
-    one, four, _ = fp64_pair
+    one, four, opts = fp64_pair
     assert four.meta["lanes"] == 4 and one.meta["lanes"] == 1
+    for knob, value in (opts or {}).items():
+        assert four.meta["layout"][knob] == value, knob  # the layout asked for ran
     ok = one.stats["status"] == 0
     assert ok.sum() == N - 1 and one.stats["status"][5] == 2
     for k, v in one.stats.items():
@@ -334,7 +359,7 @@ def test_lanes_resume_across_chunks(params, inputs, fp64_pair):
         precision="fp64",
         lanes=4,
         history=HIST,
-        chunk_steps=170,
+        chunk_steps=171,  # odd: launches start on steps of either parity
         layout_options=opts,
         **KW,
     )
@@ -375,6 +400,32 @@ def test_lane_defaults_from_the_environment(monkeypatch):
             lane_defaults()
     monkeypatch.delenv(LANE_DEFAULTS_ENV)
     assert lane_defaults() == LANE_DEFAULTS
+
+
+def test_excitation_knob_chain_under_other_defaults(monkeypatch):
+    """With the cache and its spread on by default, a caller's rotate=False or
+    cache_excitation=False takes what needs it along; with rotate off by default, a
+    caller's cache (or spread) brings rotate back; a spread alone in the defaults
+    brings the cache."""
+    from warp_scsg.kernels.rk4 import LANE_DEFAULTS_ENV, lane_defaults
+
+    monkeypatch.setenv(LANE_DEFAULTS_ENV, '{"cache_excitation": true, "spread_excitation": true}')
+    assert KernelLayout(4).spread_excitation and KernelLayout(4).cache_excitation
+    lay = KernelLayout(4, rotate=False)
+    assert (lay.rotate, lay.cache_excitation, lay.spread_excitation) == (False, False, False)
+    lay = KernelLayout(4, cache_excitation=False)
+    assert lay.rotate and not lay.cache_excitation and not lay.spread_excitation
+    monkeypatch.setenv(LANE_DEFAULTS_ENV, '{"rotate": false}')
+    assert KernelLayout(4).cache_excitation is False
+    for asked in ({"cache_excitation": True}, {"spread_excitation": True}):
+        lay = KernelLayout(4, **asked)
+        assert lay.rotate and lay.cache_excitation, asked
+    monkeypatch.setenv(LANE_DEFAULTS_ENV, '{"spread_excitation": true}')
+    merged = lane_defaults()
+    assert merged["cache_excitation"] and merged["rotate"]
+    monkeypatch.setenv(LANE_DEFAULTS_ENV, '{"spread_excitation": true, "rotate": false}')
+    with pytest.raises(ValueError, match="cache_excitation needs rotate"):
+        lane_defaults()
 
 
 def test_throughput_layout_flags():
