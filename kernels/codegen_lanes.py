@@ -492,6 +492,12 @@ def _rotation_funcs(spec: KernelSpec, ln: int, groups: list, base: bool = True) 
     return L
 
 
+def _rotate_lines(c: str, s: str) -> list[str]:
+    """Lines setting ``s1``, ``c1`` to the step-start ``sb``, ``cb`` rotated by the angle
+    whose cosine and sine are ``c``, ``s``."""
+    return [f"    s1 = sb * {c} + cb * {s}", f"    c1 = cb * {c} - sb * {s}"]
+
+
 def _rotated_group_lines(spec: KernelSpec, g, q: int, slot: dict[int, int]) -> list[str]:
     """Lines setting the locals ``tr<slot>`` of group ``g`` (row pair ``q`` of the lane's
     TB/TR tiles) at the stage time t + cs dt, cs in {0, 1/2, 1}: the step-start sine and
@@ -504,8 +510,7 @@ def _rotated_group_lines(spec: KernelSpec, g, q: int, slot: dict[int, int]) -> l
         "    sr = wp.where(full, REAL(2.0) * sd * cd, wp.where(half, sd, REAL(0.0)))",
         f"    sb = TB[{2 * q}, col]",
         f"    cb = TB[{2 * q + 1}, col]",
-        "    s1 = sb * cr + cb * sr",
-        "    c1 = cb * cr - sb * sr",
+        *_rotate_lines("cr", "sr"),
     ]
     return L + fill_group_lines(spec, g, lambda e: f"tr{slot[e]}")
 
@@ -589,15 +594,13 @@ def _cached_excitation_func(
             f"    sb, cb = sincos_turns(rpm0 * wp.float64({group_freq(spec, g)!r}) * t)",
             f"    cd = TR[{2 * q}, col]",
             f"    sd = TR[{2 * q + 1}, col]",
-            "    s1 = sb * cd + cb * sd",
-            "    c1 = cb * cd - sb * sd",
+            *_rotate_lines("cd", "sd"),
         ]
         L += fill_group_lines(spec, g, lambda e: f"th{slot[e]}")
         L += [
             "    cf = cd * cd - sd * sd",
             "    sf = REAL(2.0) * sd * cd",
-            "    s1 = sb * cf + cb * sf",
-            "    c1 = cb * cf - sb * sf",
+            *_rotate_lines("cf", "sf"),
         ]
         L += fill_group_lines(spec, g, lambda e: f"tf{slot[e]}")
     for m in meshes:
@@ -1181,9 +1184,9 @@ def generate_lane_source(
     if not cache_excitation:
         a("    for step in range(step_begin, step_end):")
         a("        t = wp.float64(step) * dt")
-    if rotate and not cache_excitation:
-        a("        " + publish("TB", "excitation_base(lane, t, rpm0)"))
-    if cache_excitation:
+        if rotate:
+            a("        " + publish("TB", "excitation_base(lane, t, rpm0)"))
+    else:
         a("    # from one step early: that step only forms the launch's first time (see")
         a("    # generate_lane_source), as every step forms its successor's start")
         a("    for step in range(step_begin - 1, step_end):")

@@ -166,12 +166,7 @@ def lane_defaults() -> dict[str, object]:
         kind = str if k == "balance" else bool
         if not isinstance(v, kind):
             raise ValueError(f"{LANE_DEFAULTS_ENV}: {k} must be a {kind.__name__}, got {v!r}")
-    merged = {**LANE_DEFAULTS, **over}
-    # as in KernelLayout: the spread brings the cache, the cache rotate, unless set
-    if merged["spread_excitation"] and "cache_excitation" not in over:
-        merged["cache_excitation"] = True
-    if merged["cache_excitation"] and "rotate" not in over:
-        merged["rotate"] = True
+    merged = {**LANE_DEFAULTS, **over, **_excitation_chain(over)}
     _check_knobs(merged, f"{LANE_DEFAULTS_ENV}: ")
     return merged
 
@@ -182,6 +177,25 @@ def _check_known(knobs: dict[str, object], where: str = "") -> None:
     unknown = sorted(set(knobs) - set(LANE_DEFAULTS))
     if unknown:
         raise ValueError(f"{where}unknown knobs {unknown}; known: {list(LANE_DEFAULTS)}")
+
+
+def _excitation_chain(given: dict[str, object]) -> dict[str, bool]:
+    """What the excitation knobs set in ``given`` (knob -> value; None: not set) imply
+    for those it leaves: a spread brings the cache and the cache brings rotate (these
+    first), rotate off takes the cache along and the cache off its spread. One rule for
+    a layout's knobs, the environment's defaults and a preset's; a contradiction (a
+    spread with rotate off) is left for :func:`_check_knobs` to name."""
+    given = {k: v for k, v in given.items() if v is not None}
+    out: dict[str, bool] = {}
+    if given.get("spread_excitation"):
+        out["cache_excitation"] = True
+    if given.get("cache_excitation") or out.get("cache_excitation"):
+        out["rotate"] = True
+    if given.get("rotate") is False:
+        out.setdefault("cache_excitation", False)
+    if given.get("cache_excitation") is False or out.get("cache_excitation") is False:
+        out.setdefault("spread_excitation", False)
+    return {k: v for k, v in out.items() if k not in given}
 
 
 def _check_knobs(knobs: dict[str, object], where: str = "") -> None:
@@ -247,16 +261,9 @@ class KernelLayout:
         if self.stats_shared and self.stats_gather is None:
             # the gather is of the global accumulators, which stats_shared replaces
             object.__setattr__(self, "stats_gather", False)
-        # a knob asked for brings what it needs (spread: the cache; the cache: rotate),
-        # and one turned off takes what needs it with it, where those were left None
-        if self.spread_excitation and self.cache_excitation is None:
-            object.__setattr__(self, "cache_excitation", True)
-        if self.cache_excitation and self.rotate is None:
-            object.__setattr__(self, "rotate", True)
-        if self.rotate is False and self.cache_excitation is None:
-            object.__setattr__(self, "cache_excitation", False)
-        if self.cache_excitation is False and self.spread_excitation is None:
-            object.__setattr__(self, "spread_excitation", False)
+        # a knob asked for brings what it needs, one turned off takes what needs it
+        for name, value in _excitation_chain(dataclasses.asdict(self)).items():
+            object.__setattr__(self, name, value)
         for name, value in fixed.items():
             given = getattr(self, name)
             if given is None:
@@ -424,17 +431,9 @@ def fit_shared_memory(
     extra = {k: v for k, v in (defaults or {}).items() if k not in given}
     if knobs.get("stats_gather") and extra.get("stats_shared"):
         extra.pop("stats_shared")
-    # the excitation cache needs rotate, and its spread the cache: a caller's knob wins
-    # over a default on either side of that chain
-    if knobs.get("rotate") is False or knobs.get("cache_excitation") is False:
-        for name in ("cache_excitation", "spread_excitation"):
-            if extra.get(name):
-                extra.pop(name)
-    if knobs.get("cache_excitation") or knobs.get("spread_excitation"):
-        if extra.get("rotate") is False:
-            extra.pop("rotate")
-        if knobs.get("spread_excitation") and extra.get("cache_excitation") is False:
-            extra.pop("cache_excitation")
+    # a caller's excitation knob wins over a default on either side of its chain
+    implied = _excitation_chain(knobs)
+    extra.update({k: v for k, v in implied.items() if k in extra})
     knobs = {**knobs, **extra}
     layout = KernelLayout(lanes, **knobs)  # type: ignore[arg-type]
     dropped: list[str] = []
