@@ -57,6 +57,8 @@ _FLAGS = {
     "noxc": ("cache_excitation", False),
     "xs": ("spread_excitation", True),
     "noxs": ("spread_excitation", False),
+    "ss": ("spread_stats", True),
+    "noss": ("spread_stats", False),
 }
 
 
@@ -72,7 +74,8 @@ def _variant(text: str) -> dict[str, Any]:
     tiles written by a native snippet at compile-time offsets), 'xc' (the meshes'
     excitation formed at the two new times of a step and cached; needs 'rot'), 'xs'
     (with 'xc': each lane forms the cached excitation of an equal share of the meshes,
-    not of its own); 'no' + flag turns one
+    not of its own), 'ss' (each lane keeps the per-step statistics of a share of even
+    work, not of its own meshes); 'no' + flag turns one
     off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
     before LANE_DEFAULTS."""
     parts = text.split(":")

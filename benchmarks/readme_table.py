@@ -332,6 +332,7 @@ def layout_label(v: dict[str, Any]) -> str:
         ("native_publish", "native publish"),
         ("cache_excitation", "excitation cached"),
         ("spread_excitation", "excitation spread"),
+        ("spread_stats", "statistics spread"),
     ):
         if v.get(knob):
             words.append(text)

@@ -300,24 +300,66 @@ def _excite_jobs(
 
 
 def _lsc_lanes(lanes: int) -> list[int]:
-    """Lane that keeps the load-sharing statistics of planetary stage 0 and 1."""
+    """Lane that keeps the load-sharing statistics of planetary stage 0 and 1 (without
+    ``spread_stats``)."""
     return [(1 + s) % lanes for s in range(2)]
 
 
-def _stat_rows(spec: KernelSpec, part: LanePartition) -> list[list[tuple]]:
-    """Statistics each lane accumulates: ("mesh", m, k), k = 0 max, 1 sum, 2 sum of
-    squares (acc_mesh row 22 k + m), and ("lsc", r) (acc_lsc row r)."""
-    lsc_lane = _lsc_lanes(part.lanes)
+# rough per-step work of the statistics, in units of one mesh's (a force read from the
+# force tile, max, sum, sum of squares: ~4 instructions), to spread them (spread_stats):
+# a planetary stage's load sharing reads its 8 mesh forces, updates 8 per-cycle maxima
+# and tests the cycle (fp64 product, floor, a global read of the running cycle); the
+# rotor's lane also sums the motor's statistics (8 fp64 read-modify-writes of global
+# memory)
+_STAT_COST_MESH = 1.0
+_STAT_COST_LSC = 6.0
+_STAT_COST_SCALAR = 6.0
+
+
+def _stat_jobs(
+    spec: KernelSpec, part: LanePartition, spread: bool = False
+) -> list[tuple[list[int], list[int]]]:
+    """(meshes, planetary stages) whose statistics each lane keeps: its own meshes and
+    the load sharing of :func:`_lsc_lanes`; or (``spread``) shares of even work, since
+    the lanes meet at the barrier after the statistics and the busiest sets the pace
+    (the default partition gives its lanes 2 / 4 / 8 / 8 of the 22 meshes, and lanes 1
+    and 2 the load sharing too). Any lane can keep any mesh's statistics: the step's
+    forces are all in the force tile. Spread: the load sharing of each stage, then each
+    mesh in order, goes to the lane with the least work so far (the rotor's lane starts
+    with the motor's statistics), the lower lane on a tie."""
+    lanes = part.lanes
+    if not spread:
+        lsc_lane = _lsc_lanes(lanes)
+        return [
+            (_lane_meshes(spec, part, ln), [s for s in range(2) if lsc_lane[s] == ln])
+            for ln in range(lanes)
+        ]
+    work = [_STAT_COST_SCALAR if ln == part.lane_e else 0.0 for ln in range(lanes)]
+    jobs: list[tuple[list[int], list[int]]] = [([], []) for _ in range(lanes)]
+
+    def idlest() -> int:
+        return min(range(lanes), key=lambda x: (work[x], x))
+
+    for s in range(2):
+        ln = idlest()
+        jobs[ln][1].append(s)
+        work[ln] += _STAT_COST_LSC
+    for m in range(len(spec.mesh_stage)):
+        ln = idlest()
+        jobs[ln][0].append(m)
+        work[ln] += _STAT_COST_MESH
+    return jobs
+
+
+def _stat_rows(spec: KernelSpec, part: LanePartition, spread: bool = False) -> list[list[tuple]]:
+    """Statistics each lane accumulates (:func:`_stat_jobs`): ("mesh", m, k), k = 0
+    max, 1 sum, 2 sum of squares (acc_mesh row 22 k + m), and ("lsc", r) (acc_lsc row
+    r)."""
     out: list[list[tuple]] = []
-    for ln in range(part.lanes):
-        rows: list[tuple] = []
-        for e in part.elements[ln]:
-            m = spec.el_mesh[e]
-            if m >= 0:
-                rows += [("mesh", m, k) for k in range(3)]
-        for st_ in range(2):
-            if lsc_lane[st_] == ln:
-                rows += [("lsc", r) for r in lsc_rows(st_)]
+    for meshes, stages in _stat_jobs(spec, part, spread):
+        rows: list[tuple] = [("mesh", m, k) for m in meshes for k in range(3)]
+        for st_ in stages:
+            rows += [("lsc", r) for r in lsc_rows(st_)]
         out.append(rows)
     return out
 
@@ -332,6 +374,7 @@ def tile_rows(
     stats_shared: bool = False,
     cache_excitation: bool = False,
     spread_excitation: bool = False,
+    spread_stats: bool = False,
 ) -> dict[str, int]:
     """Rows of each shared-memory tile of the lane kernel (each ``32 * lanes`` columns
     of the kernel's real): T1 stage state, T2 forces, TA accumulator, TY step-start
@@ -349,7 +392,9 @@ def tile_rows(
         "TY": P1 if y_shared else 0,
         "TB": 2 * max(n_groups, 1) if rotate and not cache_excitation else 0,
         "TR": 2 * max(n_groups, 1) if rotate else 0,
-        "TS": max(max(len(r) for r in _stat_rows(spec, part)), 1) if stats_shared else 0,
+        "TS": max(max(len(r) for r in _stat_rows(spec, part, spread_stats)), 1)
+        if stats_shared
+        else 0,
         "TX": -(-_excitation_layout(spec, part)[1] // lanes) if cache_excitation else 0,
     }
 
@@ -636,6 +681,7 @@ def generate_lane_source(
     native_publish: bool = False,
     cache_excitation: bool = False,
     spread_excitation: bool = False,
+    spread_stats: bool = False,
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
@@ -687,6 +733,9 @@ def generate_lane_source(
     times, so the same numbers to rounding. ``spread_excitation`` (with
     ``cache_excitation``): the lanes form the excitation of equal shares of the meshes,
     not of their own (:func:`_excite_jobs`).
+    ``spread_stats``: the lanes keep the per-step statistics of shares of even work
+    (:func:`_stat_jobs`), not of their own meshes; the same updates of the same
+    forces, so the same numbers.
     """
     if spread_excitation and not cache_excitation:
         raise ValueError("spread_excitation spreads the cached excitation: needs cache_excitation")
@@ -717,8 +766,8 @@ def generate_lane_source(
     # rotation form: two rows (sin, cos of the fundamental) per group of a lane
     n_base = 2 * max(max(len(g) for g in groups), 1)
     ro = spec.ro_u
-    lsc_lane = _lsc_lanes(lanes)
-    stat_rows = _stat_rows(spec, part)
+    stat_jobs = _stat_jobs(spec, part, spread_stats)
+    stat_rows = _stat_rows(spec, part, spread_stats)
     n_stat = max(max(len(r) for r in stat_rows), 1)
     x_first, n_x = _excitation_layout(spec, part)
 
@@ -737,16 +786,12 @@ def generate_lane_source(
     def stat_lines(ln: int) -> list[str]:
         """Lane ``ln``'s per-step updates of its mesh and load-sharing statistics."""
         B: list[str] = []
-        for e in part.elements[ln]:
-            m = spec.el_mesh[e]
-            if m < 0:
-                continue
-            B.append(f"F = {force_expr(e, ln)}")
+        meshes, stages = stat_jobs[ln]
+        for m in meshes:
+            B.append(f"F = {force_expr(spec.el_mesh.index(m), ln)}")
             mx, sm, sq = (stat_ref(("mesh", m, k), ln) for k in range(3))
             B += [f"{mx} = wp.max({mx}, F)", f"{sm} = {sm} + F", f"{sq} = {sq} + F * F"]
-        for st_ in range(2):
-            if lsc_lane[st_] != ln:
-                continue
+        for st_ in stages:
             fms = [force_expr(spec.el_mesh.index(6 + st_ * 8 + q), ln) for q in range(8)]
             B.extend(
                 re.sub(

@@ -142,6 +142,7 @@ LANE_DEFAULTS = {
     "native_publish": False,
     "cache_excitation": False,
     "spread_excitation": False,
+    "spread_stats": False,
 }
 #: environment variable: a JSON object of lane knobs that replace LANE_DEFAULTS for a
 #: process and its children, so that a benchmark can run a candidate layout through the
@@ -223,6 +224,7 @@ _ONE_THREAD = {
     "native_publish": False,
     "cache_excitation": False,
     "spread_excitation": False,
+    "spread_stats": False,
 }
 
 
@@ -255,6 +257,7 @@ class KernelLayout:
     native_publish: bool | None = None
     cache_excitation: bool | None = None
     spread_excitation: bool | None = None
+    spread_stats: bool | None = None
 
     def __post_init__(self) -> None:
         fixed = _ONE_THREAD if self.lanes == 1 else lane_defaults()
@@ -299,6 +302,7 @@ class KernelLayout:
                 ("np", self.native_publish),
                 ("xc", self.cache_excitation),
                 ("xs", self.spread_excitation),
+                ("ss", self.spread_stats),
             )
             if on
         )
@@ -318,6 +322,7 @@ class KernelLayout:
             stats_shared=self.stats_shared,
             cache_excitation=self.cache_excitation,
             spread_excitation=self.spread_excitation,
+            spread_stats=self.spread_stats,
         )
         real = 4 if precision == "fp32" else 8
         return sum(rows.values()) * WARP_SIZE * self.lanes * real
@@ -471,8 +476,8 @@ class BatchedRK4:
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
     compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
     ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
-    ``native_publish``, ``cache_excitation`` and ``spread_excitation`` are the lane
-    layout's knobs
+    ``native_publish``, ``cache_excitation``, ``spread_excitation`` and
+    ``spread_stats`` are the lane layout's knobs
     (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
     CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
     for testing. ``defaults``: knobs in place of :data:`LANE_DEFAULTS` where the caller
@@ -498,6 +503,7 @@ class BatchedRK4:
         native_publish: bool | None = None,
         cache_excitation: bool | None = None,
         spread_excitation: bool | None = None,
+        spread_stats: bool | None = None,
         defaults: dict[str, object] | None = None,
     ):
         device = resolve_device(device)
@@ -525,6 +531,7 @@ class BatchedRK4:
             "native_publish": native_publish,
             "cache_excitation": cache_excitation,
             "spread_excitation": spread_excitation,
+            "spread_stats": spread_stats,
         }
         limit = None
         if device.startswith("cuda") and lanes > 1:

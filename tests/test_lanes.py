@@ -81,8 +81,12 @@ LAYOUTS = {
         "cache_excitation": True,
         "spread_excitation": True,
         "stats_shared": True,
+        "spread_stats": True,
         "balance": "lpt",
     },
+    # the statistics kept by lanes that do not own the meshes, in global memory and
+    # gathered into locals (the shared form is in "spread")
+    "spread_stats": {"spread_stats": True, "stats_gather": True},
 }
 
 
@@ -150,6 +154,37 @@ def test_cached_excitation_jobs_cover_every_mesh_once(model, lanes):
         assert sum(drum for _, drum in jobs) == 1
     counts = [len(meshes) for meshes, _ in _excite_jobs(spec, part, True)]
     assert max(counts) <= -(-n // lanes) and min(counts) >= n // lanes
+
+
+@pytest.mark.parametrize("lanes", [2, 4, 8])
+def test_spread_statistics_cover_everything_once(model, lanes):
+    """Owned or spread, every mesh's statistics and each planetary stage's load sharing
+    are kept by exactly one lane; spread, the busiest lane keeps less than it owns."""
+    from warp_scsg.kernels import codegen_lanes as cl
+
+    spec = kernel_spec(model)
+    part = partition(spec, lanes, "even")
+    n = len(spec.mesh_stage)
+
+    def work(jobs):
+        return [
+            len(meshes) * cl._STAT_COST_MESH
+            + len(stages) * cl._STAT_COST_LSC
+            + (cl._STAT_COST_SCALAR if ln == part.lane_e else 0.0)
+            for ln, (meshes, stages) in enumerate(jobs)
+        ]
+
+    for spread in (False, True):
+        jobs = cl._stat_jobs(spec, part, spread)
+        assert sorted(m for meshes, _ in jobs for m in meshes) == list(range(n))
+        assert sorted(s for _, stages in jobs for s in stages) == [0, 1]
+        rows = cl._stat_rows(spec, part, spread)
+        assert sum(len(r) for r in rows) == 3 * n + 2 * 20
+    owned, spread = work(cl._stat_jobs(spec, part)), work(cl._stat_jobs(spec, part, True))
+    assert max(spread) < max(owned), (spread, owned)
+    # greedy: no lane more than one planetary stage's work above the idlest
+    assert max(spread) - min(spread) <= cl._STAT_COST_LSC
+    assert "ss" in KernelLayout(lanes, spread_stats=True).module_name(spec, "fp32")
 
 
 def test_layout_defaults_and_refusals():
