@@ -568,16 +568,14 @@ def _require_store_packages() -> None:
 def _check_layout(layout: object) -> None:
     """A ``layout=`` argument of run/resume: None or a name of LAYOUT_PRESETS
     (``warp_scsg.simulate.check_layout_name``), refused as a StudyError."""
-    from warp_scsg.simulate import LAYOUT_PRESETS, check_layout_name
+    from warp_scsg.simulate import check_layout_name
 
     if layout is None:
         return
     try:
         check_layout_name(layout)  # type: ignore[arg-type]
-    except ValueError:
-        raise StudyError(
-            f"layout: must be one of {sorted(LAYOUT_PRESETS)}, got {layout!r}"
-        ) from None
+    except ValueError as exc:
+        raise StudyError(str(exc)) from None  # one message, the API's
 
 
 def _as_study(study: Study | str | os.PathLike[str]) -> Study:

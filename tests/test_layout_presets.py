@@ -104,9 +104,9 @@ def test_runner_passes_the_study_layout(seen, tmp_path):
     runner.run_study(loads_study(STUDY), tmp_path / "d", cpu_workers=1, progress=False)
     assert set(seen) == {"default"}
     for bad in ("quick", 1, ["throughput"]):
-        with pytest.raises(StudyError, match="layout: must be one of"):
+        with pytest.raises(StudyError, match="layout must be one of"):
             runner.run_study(loads_study(STUDY), tmp_path / "x", progress=False, layout=bad)
-        with pytest.raises(StudyError, match="layout: must be one of"):
+        with pytest.raises(StudyError, match="layout must be one of"):
             runner.resume_study(tmp_path / "s", progress=False, layout=bad)
     assert not (tmp_path / "x").exists()
 
