@@ -66,7 +66,14 @@ from .codegen import (
     speed_rate_expr,
 )
 
-__all__ = ["LanePartition", "partition", "generate_lane_source", "tile_rows", "WARP_SIZE"]
+__all__ = [
+    "LanePartition",
+    "partition",
+    "generate_lane_source",
+    "tile_entries",
+    "tile_rows",
+    "WARP_SIZE",
+]
 
 WARP_SIZE = 32
 
@@ -397,6 +404,17 @@ def tile_rows(
         else 0,
         "TX": -(-_excitation_layout(spec, part)[1] // lanes) if cache_excitation else 0,
     }
+
+
+def tile_entries(spec: KernelSpec, lanes: int, **knobs: object) -> dict[str, int]:
+    """Reals in each shared-memory tile of the lane kernel, exactly: :func:`tile_rows`
+    times ``32 * lanes``, except TX, which is ``NX x 32`` (``knobs``: those of
+    :func:`tile_rows`)."""
+    rows = tile_rows(spec, lanes, **knobs)  # type: ignore[arg-type]
+    out = {name: r * WARP_SIZE * lanes for name, r in rows.items()}
+    if rows["TX"]:
+        out["TX"] = _excitation_layout(spec, partition(spec, lanes, str(knobs["balance"])))[1] * 32
+    return out
 
 
 def _lane_meshes(spec: KernelSpec, part: LanePartition, ln: int) -> list[int]:

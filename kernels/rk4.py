@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import INPUT_NAMES, KernelSpec, generate_source
-from .codegen_lanes import WARP_SIZE, generate_lane_source, tile_rows
+from .codegen_lanes import WARP_SIZE, generate_lane_source, tile_entries
 
 __all__ = [
     "BatchedRK4",
@@ -312,7 +312,7 @@ class KernelLayout:
         """Shared memory a block of the kernel uses for its tiles [B] (0: one thread)."""
         if self.lanes == 1:
             return 0
-        rows = tile_rows(
+        entries = tile_entries(
             spec,
             self.lanes,
             balance=self.balance,
@@ -325,7 +325,7 @@ class KernelLayout:
             spread_stats=self.spread_stats,
         )
         real = 4 if precision == "fp32" else 8
-        return sum(rows.values()) * WARP_SIZE * self.lanes * real
+        return sum(entries.values()) * real
 
     def source(self, spec: KernelSpec, precision: str) -> str:
         if self.lanes == 1:

@@ -286,6 +286,25 @@ def test_layout_shed_to_fit_shared_memory(model):
     assert lay.cache_excitation and lay.rotate
 
 
+@pytest.mark.parametrize("precision", ["fp32", "fp64"])
+@pytest.mark.parametrize("layout", [k for k in LAYOUTS if k != "default"] + ["default"])
+def test_shared_bytes_are_the_tiles_the_kernel_declares(model, layout, precision):
+    """KernelLayout.shared_bytes (what fit_shared_memory checks against a device's limit)
+    is the sum of the shared tiles in the generated source, TX's 32 columns included."""
+    import re
+
+    spec = kernel_spec(model)
+    lay = KernelLayout(4, **(LAYOUTS[layout] or {}))
+    src = lay.source(spec, precision)
+    consts = {name: int(v) for name, v in re.findall(r"^(BLOCK|NX) = (\d+)$", src, flags=re.M)}
+    shapes = re.findall(
+        r"wp\.tile_zeros\(shape=\((\w+), (\w+)\), dtype=REAL, storage='shared'\)", src
+    )
+    assert shapes
+    total = sum(int(consts.get(r, r)) * int(consts.get(c, c)) for r, c in shapes)
+    assert lay.shared_bytes(spec, precision) == total * (4 if precision == "fp32" else 8)
+
+
 @pytest.mark.parametrize("precision, tol", [("fp32", 5e-7), ("fp64", 2e-15)])
 def test_sincos_turns_against_numpy(tmp_path, precision, tol):
     """The rotation form's sin/cos of 2 pi x (x in turns, any size, phase reduced in
