@@ -312,15 +312,16 @@ def _lsc_lanes(lanes: int) -> list[int]:
     return [(1 + s) % lanes for s in range(2)]
 
 
-# rough per-step work of the statistics, in units of one mesh's (a force read from the
-# force tile, max, sum, sum of squares: ~4 instructions), to spread them (spread_stats):
-# a planetary stage's load sharing reads its 8 mesh forces, updates 8 per-cycle maxima
-# and tests the cycle (fp64 product, floor, a global read of the running cycle); the
-# rotor's lane also sums the motor's statistics (8 fp64 read-modify-writes of global
-# memory)
+# per-step work of the statistics, in units of one mesh's, to spread them
+# (spread_stats). From static machine code of each lane's path with the once-a-cycle
+# load-sharing flush cut out (sm_90, 4::xc+xs and 4::xc+xs+ss, the segment after the
+# stage loop's last barrier; benchmarks/results/stat_costs_static_2026-12-16.json):
+# ~12.5 instructions a mesh over a common ~245, a planetary stage's per-step load
+# sharing (8 per-cycle maxima, the cycle test) ~1.5 meshes and the motor's sums on the
+# rotor's lane (fp64 read-modify-writes of global memory) ~3.5
 _STAT_COST_MESH = 1.0
-_STAT_COST_LSC = 6.0
-_STAT_COST_SCALAR = 6.0
+_STAT_COST_LSC = 1.5
+_STAT_COST_SCALAR = 3.5
 
 
 def _stat_jobs(
@@ -406,14 +407,36 @@ def tile_rows(
     }
 
 
-def tile_entries(spec: KernelSpec, lanes: int, **knobs: object) -> dict[str, int]:
+def tile_entries(
+    spec: KernelSpec,
+    lanes: int,
+    balance: str = "contiguous",
+    rotate: bool = False,
+    acc_shared: bool = False,
+    y_shared: bool = False,
+    stats_shared: bool = False,
+    cache_excitation: bool = False,
+    spread_excitation: bool = False,
+    spread_stats: bool = False,
+) -> dict[str, int]:
     """Reals in each shared-memory tile of the lane kernel, exactly: :func:`tile_rows`
-    times ``32 * lanes``, except TX, which is ``NX x 32`` (``knobs``: those of
+    times ``32 * lanes``, except TX, which is ``NX x 32`` (the knobs: those of
     :func:`tile_rows`)."""
-    rows = tile_rows(spec, lanes, **knobs)  # type: ignore[arg-type]
+    rows = tile_rows(
+        spec,
+        lanes,
+        balance=balance,
+        rotate=rotate,
+        acc_shared=acc_shared,
+        y_shared=y_shared,
+        stats_shared=stats_shared,
+        cache_excitation=cache_excitation,
+        spread_excitation=spread_excitation,
+        spread_stats=spread_stats,
+    )
     out = {name: r * WARP_SIZE * lanes for name, r in rows.items()}
     if rows["TX"]:
-        out["TX"] = _excitation_layout(spec, partition(spec, lanes, str(knobs["balance"])))[1] * 32
+        out["TX"] = _excitation_layout(spec, partition(spec, lanes, balance))[1] * WARP_SIZE
     return out
 
 
@@ -805,12 +828,14 @@ def generate_lane_source(
         """Lane ``ln``'s per-step updates of its mesh and load-sharing statistics."""
         B: list[str] = []
         meshes, stages = stat_jobs[ln]
+        # the statistics function of stats_shared has no force vector: the tile for all
+        force = stat_force if stats_shared else force_expr
         for m in meshes:
-            B.append(f"F = {force_expr(spec.el_mesh.index(m), ln)}")
+            B.append(f"F = {force(spec.el_mesh.index(m), ln)}")
             mx, sm, sq = (stat_ref(("mesh", m, k), ln) for k in range(3))
             B += [f"{mx} = wp.max({mx}, F)", f"{sm} = {sm} + F", f"{sq} = {sq} + F * F"]
         for st_ in stages:
-            fms = [force_expr(spec.el_mesh.index(6 + st_ * 8 + q), ln) for q in range(8)]
+            fms = [force(spec.el_mesh.index(6 + st_ * 8 + q), ln) for q in range(8)]
             B.extend(
                 re.sub(
                     r"acc_lsc\[(\d+), inst\]",
@@ -834,6 +859,11 @@ def generate_lane_source(
     def force_expr(e: int, me: int) -> str:
         ln, q = part.local_element(e)
         return f"fvec[{q}]" if ln == me and not shared_own else f"T2[{q}, {col(ln)}]"
+
+    def stat_force(e: int, me: int) -> str:
+        """Element ``e``'s force read from the force tile, whoever reads it."""
+        ln, q = part.local_element(e)
+        return f"T2[{q}, {col(ln)}]"
 
     def own_row(q: int, me: int) -> str:
         """Row ``q`` of lane ``me``'s own force vector."""

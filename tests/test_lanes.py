@@ -182,9 +182,28 @@ def test_spread_statistics_cover_everything_once(model, lanes):
         assert sum(len(r) for r in rows) == 3 * n + 2 * 20
     owned, spread = work(cl._stat_jobs(spec, part)), work(cl._stat_jobs(spec, part, True))
     assert max(spread) < max(owned), (spread, owned)
-    # greedy: no lane more than one planetary stage's work above the idlest
-    assert max(spread) - min(spread) <= cl._STAT_COST_LSC
-    assert "ss" in KernelLayout(lanes, spread_stats=True).module_name(spec, "fp32")
+    # greedy: no lane more than the largest piece of work above the idlest
+    assert max(spread) - min(spread) <= max(
+        cl._STAT_COST_MESH, cl._STAT_COST_LSC, cl._STAT_COST_SCALAR
+    )
+    named = KernelLayout(lanes, spread_stats=True).module_name(spec, "fp32")
+    plain = KernelLayout(lanes, spread_stats=False).module_name(spec, "fp32")
+    assert named == plain.replace("_fp32_", "ss_fp32_")
+
+
+@pytest.mark.parametrize("spread_stats", [False, True])
+def test_shared_statistics_read_forces_from_the_tile(model, spread_stats):
+    """With the lane's own vectors in registers (shared_own=False), the statistics of
+    stats_shared still read every force from the force tile: their function has no
+    force vector to read from."""
+    import re
+
+    spec = kernel_spec(model)
+    lay = KernelLayout(4, shared_own=False, stats_shared=True, spread_stats=spread_stats)
+    src = lay.source(spec, "fp32")
+    bodies = re.findall(r"^def stats_\d\(.*?(?=^@wp\.func|^@wp\.kernel)", src, flags=re.M | re.S)
+    assert len(bodies) == 4 and all("T2[" in b for b in bodies[1:])
+    assert not any("fvec" in b for b in bodies)
 
 
 def test_layout_defaults_and_refusals():
@@ -300,7 +319,7 @@ def test_shared_bytes_are_the_tiles_the_kernel_declares(model, layout, precision
     shapes = re.findall(
         r"wp\.tile_zeros\(shape=\((\w+), (\w+)\), dtype=REAL, storage='shared'\)", src
     )
-    assert shapes
+    assert shapes and len(shapes) == src.count("wp.tile_zeros(")
     total = sum(int(consts.get(r, r)) * int(consts.get(c, c)) for r, c in shapes)
     assert lay.shared_bytes(spec, precision) == total * (4 if precision == "fp32" else 8)
 
@@ -503,7 +522,7 @@ def test_lane_defaults_refuse_what_no_layout_can_be(monkeypatch):
             lane_defaults()
 
 
-@pytest.mark.parametrize("layout", ["default", "gather", "stats"])
+@pytest.mark.parametrize("layout", ["default", "gather", "stats", "spread", "spread_stats"])
 def test_load_sharing_flushes_of_both_stages_agree(params, layout):
     """Over 0.102 s (three periods of the stage-4 mesh) both planetary stages end mesh
     cycles and flush their load sharing; the flush (its entries read at once, then
