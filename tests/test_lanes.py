@@ -84,6 +84,13 @@ LAYOUTS = {
         "spread_stats": True,
         "balance": "lpt",
     },
+    # the same with each lane keeping its own meshes' statistics (session 7's form)
+    "spread_owned": {
+        "cache_excitation": True,
+        "spread_excitation": True,
+        "stats_shared": True,
+        "balance": "lpt",
+    },
     # the statistics kept by lanes that do not own the meshes, in global memory and
     # gathered into locals (the shared form is in "spread")
     "spread_stats": {"spread_stats": True, "stats_gather": True},
