@@ -71,7 +71,6 @@ __all__ = [
     "partition",
     "generate_lane_source",
     "tile_entries",
-    "tile_rows",
     "WARP_SIZE",
 ]
 
@@ -372,41 +371,6 @@ def _stat_rows(spec: KernelSpec, part: LanePartition, spread: bool = False) -> l
     return out
 
 
-def tile_rows(
-    spec: KernelSpec,
-    lanes: int,
-    balance: str = "contiguous",
-    rotate: bool = False,
-    acc_shared: bool = False,
-    y_shared: bool = False,
-    stats_shared: bool = False,
-    cache_excitation: bool = False,
-    spread_excitation: bool = False,
-    spread_stats: bool = False,
-) -> dict[str, int]:
-    """Rows of each shared-memory tile of the lane kernel (each ``32 * lanes`` columns
-    of the kernel's real): T1 stage state, T2 forces, TA accumulator, TY step-start
-    state, TB/TR excitation base and rotation, TS statistics, TX the cached excitation
-    (32 columns wide: given here in rows of ``32 * lanes``, rounded up; 0 where the
-    layout has none)."""
-    part = partition(spec, lanes, balance)
-    spread = cache_excitation and spread_excitation
-    n_groups = max(len(_lane_groups(spec, part, ln, spread)) for ln in range(lanes))
-    P1 = part.n_entries
-    return {
-        "T1": P1,
-        "T2": part.n_forces + 8,
-        "TA": P1 if acc_shared else 0,
-        "TY": P1 if y_shared else 0,
-        "TB": 2 * max(n_groups, 1) if rotate and not cache_excitation else 0,
-        "TR": 2 * max(n_groups, 1) if rotate else 0,
-        "TS": max(max(len(r) for r in _stat_rows(spec, part, spread_stats)), 1)
-        if stats_shared
-        else 0,
-        "TX": -(-_excitation_layout(spec, part)[1] // lanes) if cache_excitation else 0,
-    }
-
-
 def tile_entries(
     spec: KernelSpec,
     lanes: int,
@@ -419,24 +383,27 @@ def tile_entries(
     spread_excitation: bool = False,
     spread_stats: bool = False,
 ) -> dict[str, int]:
-    """Reals in each shared-memory tile of the lane kernel, exactly: :func:`tile_rows`
-    times ``32 * lanes``, except TX, which is ``NX x 32`` (the knobs: those of
-    :func:`tile_rows`)."""
-    rows = tile_rows(
-        spec,
-        lanes,
-        balance=balance,
-        rotate=rotate,
-        acc_shared=acc_shared,
-        y_shared=y_shared,
-        stats_shared=stats_shared,
-        cache_excitation=cache_excitation,
-        spread_excitation=spread_excitation,
-        spread_stats=spread_stats,
-    )
+    """Reals in each shared-memory tile of the lane kernel (0 where the layout has
+    none): T1 stage state, T2 forces, TA accumulator, TY step-start state, TB/TR
+    excitation base and rotation, TS statistics, each some rows of ``32 * lanes``
+    columns, and TX the cached excitation, ``NX`` rows of 32 columns."""
+    part = partition(spec, lanes, balance)
+    spread = cache_excitation and spread_excitation
+    n_groups = max(len(_lane_groups(spec, part, ln, spread)) for ln in range(lanes))
+    P1 = part.n_entries
+    rows = {
+        "T1": P1,
+        "T2": part.n_forces + 8,
+        "TA": P1 if acc_shared else 0,
+        "TY": P1 if y_shared else 0,
+        "TB": 2 * max(n_groups, 1) if rotate and not cache_excitation else 0,
+        "TR": 2 * max(n_groups, 1) if rotate else 0,
+        "TS": max(max(len(r) for r in _stat_rows(spec, part, spread_stats)), 1)
+        if stats_shared
+        else 0,
+    }
     out = {name: r * WARP_SIZE * lanes for name, r in rows.items()}
-    if rows["TX"]:
-        out["TX"] = _excitation_layout(spec, partition(spec, lanes, balance))[1] * WARP_SIZE
+    out["TX"] = _excitation_layout(spec, part)[1] * WARP_SIZE if cache_excitation else 0
     return out
 
 
@@ -829,13 +796,13 @@ def generate_lane_source(
         B: list[str] = []
         meshes, stages = stat_jobs[ln]
         # the statistics function of stats_shared has no force vector: the tile for all
-        force = stat_force if stats_shared else force_expr
+        tile = stats_shared
         for m in meshes:
-            B.append(f"F = {force(spec.el_mesh.index(m), ln)}")
+            B.append(f"F = {force_expr(spec.el_mesh.index(m), ln, tile)}")
             mx, sm, sq = (stat_ref(("mesh", m, k), ln) for k in range(3))
             B += [f"{mx} = wp.max({mx}, F)", f"{sm} = {sm} + F", f"{sq} = {sq} + F * F"]
         for st_ in stages:
-            fms = [force(spec.el_mesh.index(6 + st_ * 8 + q), ln) for q in range(8)]
+            fms = [force_expr(spec.el_mesh.index(6 + st_ * 8 + q), ln, tile) for q in range(8)]
             B.extend(
                 re.sub(
                     r"acc_lsc\[(\d+), inst\]",
@@ -856,14 +823,12 @@ def generate_lane_source(
             return f"{own}[{q}]"
         return f"T1[{q}, {col(ln)}]"
 
-    def force_expr(e: int, me: int) -> str:
+    def force_expr(e: int, me: int, from_tile: bool = False) -> str:
+        """Element ``e``'s force as lane ``me`` reads it: its own from its force vector
+        unless ``shared_own`` or ``from_tile``, any other from the force tile."""
         ln, q = part.local_element(e)
-        return f"fvec[{q}]" if ln == me and not shared_own else f"T2[{q}, {col(ln)}]"
-
-    def stat_force(e: int, me: int) -> str:
-        """Element ``e``'s force read from the force tile, whoever reads it."""
-        ln, q = part.local_element(e)
-        return f"T2[{q}, {col(ln)}]"
+        own = ln == me and not (shared_own or from_tile)
+        return f"fvec[{q}]" if own else f"T2[{q}, {col(ln)}]"
 
     def own_row(q: int, me: int) -> str:
         """Row ``q`` of lane ``me``'s own force vector."""
