@@ -45,6 +45,13 @@ EDITS = {
         "written by wp.tile_assign instead; NVRTC compiles 4::stats+np in 108 s with "
         "every exchange native and in 30 s with this one assigned (2-core CPU)",
     ),
+    "assignrot": (
+        r"^(\s*)publish_B\(TR, (rotation\(.*\)), tid\)$",
+        r"\1wp.tile_assign(TR, wp.tile(\2), offset=(0, 0))",
+        "the native publish of the once-per-launch rotation tile (native_publish "
+        "layouts): written by wp.tile_assign instead, which costs nothing a step; "
+        "NVRTC compiled 4::stats+np in 44 s with this one assigned against 108 s",
+    ),
 }
 
 
