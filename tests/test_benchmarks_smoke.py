@@ -296,6 +296,63 @@ def test_window_assignexc_edit_is_the_plain_layouts_line(model):
         window.edited_module("4@assignexc", spec)
 
 
+def test_window_assignrot_edit_is_the_plain_layouts_line(model):
+    """The 'assignrot' edit turns exactly the once-per-launch rotation publish of a
+    native_publish layout (with or without the cached excitation) back into the
+    tile_assign of the plain layouts, word for word."""
+    import re
+
+    from benchmarks import window
+    from benchmarks.layouts import _resolved, _variant
+    from warp_scsg.kernels import rk4
+    from warp_scsg.simulate import kernel_spec
+
+    spec = kernel_spec(model)
+    pattern, repl, _ = window.EDITS["assignrot"]
+
+    def source(text):
+        return rk4.KernelLayout(**_resolved(_variant(text))).source(spec, "fp32")
+
+    for native, plain_text in (("4::stats+np+xc+xs", "4::stats+xc+xs"), ("4::stats+np", "4")):
+        edited, count = re.subn(pattern, repl, source(native), flags=re.M)
+        assert count == 1, native
+        line = next(x for x in edited.splitlines() if "rotation(lane, rpm0, dt)" in x)
+        plain = next(x for x in source(plain_text).splitlines() if "rotation(lane, rpm0" in x)
+        assert line == plain and "wp.tile_assign(TR" in line
+        assert "publish_B(TR" not in edited
+    assert re.subn(pattern, repl, source("4::xc+xs"), flags=re.M)[1] == 0
+
+
+def test_copy_for_carry_keeps_binaries_and_metadata_only(tmp_path):
+    """benchmarks.precompile.copy_for_carry copies each cache entry's binary and .meta,
+    leaves out the generated .cu and Warp's half-built _p<pid>_t<tid> folders."""
+    from benchmarks.precompile import copy_for_carry
+
+    cache = tmp_path / "cache" / "1.19.0"
+    done = cache / "wp_mod_fp32_abc"
+    done.mkdir(parents=True)
+    (done / "wp_mod_fp32_abc.cu").write_text("x" * 1000)
+    (done / "wp_mod_fp32_abc.meta").write_text("{}")
+    (done / "wp_mod_fp32_abc.sm90.cubin").write_bytes(b"\0" * 10)
+    half = cache / "wp_mod_fp32_abc_p123_t456"
+    half.mkdir()
+    (half / "wp_mod_fp32_abc.meta").write_text("{}")
+    empty = cache / "wp_mod_fp32_def"
+    empty.mkdir()
+    (empty / "wp_mod_fp32_def.cu").write_text("y")
+    n = copy_for_carry(tmp_path / "cache", tmp_path / "carry")
+    got = sorted(
+        str(p.relative_to(tmp_path / "carry"))
+        for p in (tmp_path / "carry").rglob("*")
+        if p.is_file()
+    )
+    assert got == [
+        "1.19.0/wp_mod_fp32_abc/wp_mod_fp32_abc.meta",
+        "1.19.0/wp_mod_fp32_abc/wp_mod_fp32_abc.sm90.cubin",
+    ]
+    assert n == 12
+
+
 def test_settled_window_flushes_stage_4_in_every_instance(params, model):
     """In settled_steps steps every pool instance (1427-1491 rpm) has ended a stage-4
     mesh cycle after the one that started its count, so its load sharing was flushed;
