@@ -59,6 +59,8 @@ _FLAGS = {
     "noxs": ("spread_excitation", False),
     "ss": ("spread_stats", True),
     "noss": ("spread_stats", False),
+    "fc": ("fast_compile", True),
+    "nofc": ("fast_compile", False),
 }
 
 
@@ -75,7 +77,8 @@ def _variant(text: str) -> dict[str, Any]:
     excitation formed at the two new times of a step and cached; needs 'rot'), 'xs'
     (with 'xc': each lane forms the cached excitation of an equal share of the meshes,
     not of its own), 'ss' (each lane keeps the per-step statistics of a share of even
-    work, not of its own meshes); 'no' + flag turns one
+    work, not of its own meshes), 'fc' (the CUDA build at NVRTC's --Ofast-compile=min,
+    Warp's optimization level 2); 'no' + flag turns one
     off. ``4`` is the default 4-lane layout; ``4::contig+norot+noaccs+nolazy`` the one
     before LANE_DEFAULTS."""
     parts = text.split(":")

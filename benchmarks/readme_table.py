@@ -333,6 +333,7 @@ def layout_label(v: dict[str, Any]) -> str:
         ("cache_excitation", "excitation cached"),
         ("spread_excitation", "excitation spread"),
         ("spread_stats", "statistics spread"),
+        ("fast_compile", "fast compile"),
     ):
         if v.get(knob):
             words.append(text)

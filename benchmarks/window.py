@@ -191,8 +191,18 @@ def main() -> None:
     }
     for text in a.variants:
         integ, v, label = edited_integrator(text, spec, a.device)
+        t = time.perf_counter()
         timed(integ, ki, y0, 1000, 50, 0, dt=dt, divergence=div)  # load and warm up
-        row: dict[str, Any] = {**v, "variant": text, "label": label, "rows": []}
+        # the module's build on this host where the kernel cache lacks it, else its load
+        load_s = time.perf_counter() - t
+        print(f"{text:24s} loaded (compiled if not cached) and warmed up in {load_s:.1f} s")
+        row: dict[str, Any] = {
+            **v,
+            "variant": text,
+            "label": label,
+            "load_and_warmup_s": load_s,
+            "rows": [],
+        }
         for n in sizes:
             for steps in step_counts:
                 for name in windows:

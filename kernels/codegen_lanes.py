@@ -690,6 +690,7 @@ def generate_lane_source(
     cache_excitation: bool = False,
     spread_excitation: bool = False,
     spread_stats: bool = False,
+    fast_compile: bool = False,
 ) -> str:
     """Python/Warp source text of the lane-split kernel module for ``spec``.
 
@@ -744,6 +745,16 @@ def generate_lane_source(
     ``spread_stats``: the lanes keep the per-step statistics of shares of even work
     (:func:`_stat_jobs`), not of their own meshes; the same updates of the same
     forces, so the same numbers.
+    ``fast_compile``: the CUDA build at Warp's optimization level 2, which Warp passes to
+    NVRTC as ``--Ofast-compile=min`` (level 3, its default, as ``--Ofast-compile=0``).
+    Nearly all of NVRTC's time on this kernel is NVVM's optimiser on the one fused
+    kernel function (14.5 s of the 21.7 s of the ``xc+xs`` layout's PTX on a 2-core
+    CPU, from NVRTC's own compile-time trace); at the minimal fast-compile level it is
+    3-5 s for every layout (benchmarks/NOTES.md). The same source under the same IEEE
+    rules (no fast math), so the numbers can differ only where the compiler fuses a
+    different multiply and add; the machine code differs (instruction selection,
+    scheduling, spills), so the rate is the GPU's to say. The CPU build is unchanged
+    (level 2 there already).
     """
     if spread_excitation and not cache_excitation:
         raise ValueError("spread_excitation spreads the cached excitation: needs cache_excitation")
@@ -857,6 +868,8 @@ def generate_lane_source(
     opts = f', "block_dim": {block}'
     if max_registers:
         opts += f', "cuda_max_registers": {int(max_registers)}'
+    if fast_compile:
+        opts += ', "optimization_level": 2'
     L: list[str] = module_header_lines("codegen_lanes", opts)
     a = L.append
     a(f"REAL = {real}")

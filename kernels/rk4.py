@@ -143,6 +143,7 @@ LANE_DEFAULTS = {
     "cache_excitation": False,
     "spread_excitation": False,
     "spread_stats": False,
+    "fast_compile": False,
 }
 #: environment variable: a JSON object of lane knobs that replace LANE_DEFAULTS for a
 #: process and its children, so that a benchmark can run a candidate layout through the
@@ -225,6 +226,7 @@ _ONE_THREAD = {
     "cache_excitation": False,
     "spread_excitation": False,
     "spread_stats": False,
+    "fast_compile": False,
 }
 
 
@@ -258,6 +260,7 @@ class KernelLayout:
     cache_excitation: bool | None = None
     spread_excitation: bool | None = None
     spread_stats: bool | None = None
+    fast_compile: bool | None = None
 
     def __post_init__(self) -> None:
         fixed = _ONE_THREAD if self.lanes == 1 else lane_defaults()
@@ -303,6 +306,7 @@ class KernelLayout:
                 ("xc", self.cache_excitation),
                 ("xs", self.spread_excitation),
                 ("ss", self.spread_stats),
+                ("fc", self.fast_compile),
             )
             if on
         )
@@ -476,8 +480,8 @@ class BatchedRK4:
     (:mod:`codegen_lanes`), which keeps the working set in registers on a GPU. Both
     compute the same model. ``max_registers``, ``shared_own``, ``balance``, ``rotate``,
     ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
-    ``native_publish``, ``cache_excitation``, ``spread_excitation`` and
-    ``spread_stats`` are the lane layout's knobs
+    ``native_publish``, ``cache_excitation``, ``spread_excitation``, ``spread_stats``
+    and ``fast_compile`` are the lane layout's knobs
     (:func:`codegen_lanes.generate_lane_source`; None: :data:`LANE_DEFAULTS`). On the
     CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
     for testing. ``defaults``: knobs in place of :data:`LANE_DEFAULTS` where the caller
@@ -504,6 +508,7 @@ class BatchedRK4:
         cache_excitation: bool | None = None,
         spread_excitation: bool | None = None,
         spread_stats: bool | None = None,
+        fast_compile: bool | None = None,
         defaults: dict[str, object] | None = None,
     ):
         device = resolve_device(device)
@@ -532,6 +537,7 @@ class BatchedRK4:
             "cache_excitation": cache_excitation,
             "spread_excitation": spread_excitation,
             "spread_stats": spread_stats,
+            "fast_compile": fast_compile,
         }
         limit = None
         if device.startswith("cuda") and lanes > 1:

@@ -245,6 +245,24 @@ def test_layout_defaults_and_refusals():
         generate_lane_source(spec, "fp32", 4, cache_excitation=True)
 
 
+def test_fast_compile_changes_only_the_build_options(model):
+    """``fast_compile`` is a compiler setting, not a change of the kernel: the same
+    source but for the module options, which gain Warp's optimization level 2 (NVRTC
+    --Ofast-compile=min), and a module name of its own (its own kernel-cache entry)."""
+    spec = kernel_spec(model)
+    base, fast = KernelLayout(4), KernelLayout(4, fast_compile=True)
+    assert base.fast_compile is False
+    a, b = (lay.source(spec, "fp32").splitlines() for lay in (base, fast))
+    differ = [(x, y) for x, y in zip(a, b, strict=True) if x != y]
+    assert len(differ) == 1
+    old, new = differ[0]
+    assert old.startswith("wp.set_module_options(") and "optimization_level" not in old
+    assert new == old.replace("}", ', "optimization_level": 2}')
+    assert fast.module_name(spec, "fp32") != base.module_name(spec, "fp32")
+    with pytest.raises(ValueError, match="fast_compile=True is an option of the lane layout"):
+        KernelLayout(1, fast_compile=True)
+
+
 def test_unknown_layout_option_is_refused(params):
     inp = ws.InstanceInputs.nominal(params, 2)
     with pytest.raises(ValueError, match=r"unknown layout_options \['rotation'\]"):

@@ -302,7 +302,7 @@ def simulate(
     :class:`~warp_scsg.kernels.rk4.BatchedRK4` (``max_registers``, ``balance``,
     ``rotate``, ``acc_shared``, ``y_shared``, ``lazy``, ``stats_shared``, ``stats_gather``,
     ``native_publish``, ``cache_excitation``, ``spread_excitation``, ``spread_stats``,
-    ``shared_own``; None: its defaults). ``layout``: a name of
+    ``fast_compile``, ``shared_own``; None: its defaults). ``layout``: a name of
     :data:`LAYOUT_PRESETS` whose knobs replace the lane defaults on a CUDA device (not on
     the CPU, where the lane layout runs only for tests, nor with ``lanes=1``, which has
     no knobs); ``layout_options`` win over its knobs, and a card with less shared memory
