@@ -23,7 +23,7 @@ import re
 import time
 from typing import Any
 
-from benchmarks.layouts import _resolved, _variant, save_stamped
+from benchmarks.layouts import _resolved, _variant, agreement, save_stamped
 from benchmarks.readme_table import layout_label
 from benchmarks.throughput import _pool, _tile, environment
 
@@ -152,6 +152,13 @@ def main() -> None:
         default=",".join(_WINDOWS),
         help=f"when the statistics start, of {list(_WINDOWS)} (comma-separated)",
     )
+    ap.add_argument(
+        "--check-n",
+        type=int,
+        default=256,
+        help="instances of each variant's agreement run against the first variant (0: none)",
+    )
+    ap.add_argument("--check-steps", type=int, default=3000)
     ap.add_argument("--out", default="")
     ap.add_argument("--precompile", action="store_true", help="only build the sm_90 binaries")
     a = ap.parse_args()
@@ -189,6 +196,7 @@ def main() -> None:
         "edits": {k: e[2] for k, e in EDITS.items()},
         "variants": [],
     }
+    base_run = None
     for text in a.variants:
         integ, v, label = edited_integrator(text, spec, a.device)
         t = time.perf_counter()
@@ -203,6 +211,22 @@ def main() -> None:
             "load_and_warmup_s": load_s,
             "rows": [],
         }
+        if a.check_n > 0:
+            # the same instances for every variant: a layout or a compiler setting must
+            # not change the numbers beyond rounding (an @ edit may, on purpose)
+            ck = {k: x[:, : a.check_n].copy() for k, x in ki.items()}
+            run = integ.run(
+                ck,
+                y0[:, : a.check_n].copy(),
+                dt=dt,
+                n_steps=a.check_steps,
+                window_step=a.check_steps // 3,
+                divergence=div,
+                chunk_steps=a.check_steps,
+            )
+            base_run = run if base_run is None else base_run
+            row["agreement_vs_first"] = agreement(base_run, run)
+            print(f"{'':24s} agreement vs first: {row['agreement_vs_first']}", flush=True)
         for n in sizes:
             for steps in step_counts:
                 for name in windows:

@@ -259,14 +259,21 @@ def test_window_edit_removes_the_cycle_flushes(params, model, tmp_path, monkeypa
     # the edited module was registered only while its integrator was built
     again = rk4.BatchedRK4(spec, "fp32", "cpu", **v)
     assert again.module is plain.module and again.module is not edited.module
-    argv = ["window", "--device", "cpu", "--variants", "4@noflush", "--sizes", "3"]
+    argv = ["window", "--device", "cpu", "--variants", "4", "4@noflush", "--sizes", "3"]
+    argv += ["--check-n", "3", "--check-steps", "700"]
     monkeypatch.setattr(sys, "argv", [*argv, "--steps", "20", "--out", str(tmp_path)])
     window.main()
     res = json.loads(next(tmp_path.glob("window_*.json")).read_text())
-    rows = res["variants"][0]["rows"]
+    rows = res["variants"][1]["rows"]
     assert {r["statistics"] for r in rows} == {"stats_from_0", "stats_from_half", "stats_off"}
     assert [r["window_step"] for r in rows] == [0, 10, 20]
     assert all(r["ok"] == 3 for r in rows) and "noflush" in res["edits"]
+    # each variant's agreement run against the first: the plain layout with itself
+    # exactly, the edit without its cycle ends (the forces and state untouched)
+    same, edit = (v["agreement_vs_first"] for v in res["variants"])
+    assert same["cycles_equal"] and all(same[k] == 0.0 for k in ("state", "acc_mesh"))
+    assert not edit["cycles_equal"] and edit["state"] == 0.0
+    assert all(v["load_and_warmup_s"] > 0 for v in res["variants"])
 
 
 def test_window_assignexc_edit_is_the_plain_layouts_line(model):
