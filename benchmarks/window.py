@@ -197,6 +197,8 @@ def main() -> None:
         "variants": [],
     }
     base_run = None
+    # the same instances for every variant's agreement run
+    check_inputs = _tile(ki, y0, a.check_n) if a.check_n > 0 else None
     for text in a.variants:
         integ, v, label = edited_integrator(text, spec, a.device)
         t = time.perf_counter()
@@ -211,13 +213,11 @@ def main() -> None:
             "load_and_warmup_s": load_s,
             "rows": [],
         }
-        if a.check_n > 0:
-            # the same instances for every variant: a layout or a compiler setting must
-            # not change the numbers beyond rounding (an @ edit may, on purpose)
-            ck = {k: x[:, : a.check_n].copy() for k, x in ki.items()}
+        if check_inputs is not None:
+            # a layout or a compiler setting must not change the numbers beyond
+            # rounding (an @ edit may, on purpose)
             run = integ.run(
-                ck,
-                y0[:, : a.check_n].copy(),
+                *check_inputs,
                 dt=dt,
                 n_steps=a.check_steps,
                 window_step=a.check_steps // 3,

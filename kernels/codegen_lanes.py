@@ -749,12 +749,12 @@ def generate_lane_source(
     NVRTC as ``--Ofast-compile=min`` (level 3, its default, as ``--Ofast-compile=0``).
     Nearly all of NVRTC's time on this kernel is NVVM's optimiser on the one fused
     kernel function (14.5 s of the 21.7 s of the ``xc+xs`` layout's PTX on a 2-core
-    CPU, from NVRTC's own compile-time trace); at the minimal fast-compile level the PTX
-    takes 3-5 s and the whole build 7-9 s for every layout (benchmarks/NOTES.md). The same source under the same IEEE
-    rules (no fast math), so the numbers can differ only where the compiler fuses a
-    different multiply and add; the machine code differs (instruction selection,
-    scheduling, spills), so the rate is the GPU's to say. The CPU build is unchanged
-    (level 2 there already).
+    CPU, from NVRTC's own compile-time trace); at the minimal fast-compile level the
+    PTX takes 3-5 s and the whole build 7-9 s for every layout (benchmarks/NOTES.md).
+    The same source under the same IEEE rules (no fast math), so the numbers can differ
+    only where the compiler fuses a different multiply and add; the machine code
+    differs (instruction selection, scheduling, spills), so the rate is the GPU's to
+    say. The CPU build is unchanged (level 2 there already).
     """
     if spread_excitation and not cache_excitation:
         raise ValueError("spread_excitation spreads the cached excitation: needs cache_excitation")
