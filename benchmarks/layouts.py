@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.readme_table import layout_label
-from benchmarks.throughput import _pool, _wp, environment, slug, timing_window, warp_rate
+from benchmarks.throughput import _pool, _tile, _wp, environment, slug, timing_window, warp_rate
 
 #: statistics compared between layouts (relative to their scale over the pool)
 _STATS = ("acc_mesh", "acc_scalar", "acc_lsc", "state")
@@ -232,9 +232,8 @@ def main() -> None:
     ki, y0, _ = _pool(model, params)
     sizes = [int(float(s)) for s in a.sizes.split(",")]
     off_sizes = [int(float(s)) for s in a.stats_off_sizes.split(",") if s]
-    # the same random instances for the agreement check
-    ck = {k: np.ascontiguousarray(v[:, : a.check_n]) for k, v in ki.items()}
-    cy = np.ascontiguousarray(y0[:, : a.check_n])
+    # the same random instances for the agreement check (the first check_n of the pool)
+    ck, cy = _tile(ki, y0, a.check_n)
     base_run = None
     for v in variants:
         row: dict[str, Any] = dict(v)
