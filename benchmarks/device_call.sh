@@ -15,23 +15,9 @@ VARIANTS=${VARIANTS:-"4 4::xc+xs 4::stats+np+xc+xs 4::xc+xs+fc 4::stats+np+xc+xs
 timeout "${WIN_LIMIT:-190}" python -m benchmarks.window --out "$OUT" --variants $VARIANTS \
   --sizes 1e6 --steps 5090 --windows stats_from_0
 echo "window study done at ${SECONDS} s"
-# the fastest layout without an '@' edit, its fast-compile twin if within 3 %, and none
-# (the defaults) unless it beats the baseline by more than 2 %
-L=$(python - "$OUT" <<'PY'
-import glob, json, sys
-fs = sorted(glob.glob(f"{sys.argv[1]}/window_*.json"))
-d = json.load(open(fs[-1])) if fs else {"variants": []}
-r = {v["variant"]: v["rows"][0]["instance_steps_per_s"] for v in d["variants"] if v["rows"]}
-ok = {k: x for k, x in r.items() if "@" not in k}
-base = next(iter(r), None)
-best = max(ok, key=ok.get) if ok else None
-if best and "fc" not in best.partition("::")[2].split("+"):
-    fc = best + "+fc" if "::" in best else best + "::fc"
-    if fc in ok and ok[fc] > 0.97 * ok[best]:
-        best = fc  # nearly as fast, and compiles in seconds
-print(best.partition("::")[2] if best and base and ok[best] > 1.02 * r[base] else "")
-PY
-)
+# the fastest agreeing layout without an '@' edit, its fast-compile twin if within 3 %,
+# none (the defaults) unless it beats the first variant by more than 2 %
+L=$(python -m benchmarks.window --pick "$OUT") || L=""
 TP_BUDGET=$((${CALL_LIMIT:-590} - SECONDS - 45))
 if [ "$TP_BUDGET" -ge 380 ]; then
   SZ="--jax-sizes 1e2,1e4,1e5,1e6 --jax-sparse-sizes 1e5"

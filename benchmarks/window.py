@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import json
 import re
 import time
+from pathlib import Path
 from typing import Any
 
 from benchmarks.layouts import _resolved, _variant, agreement, save_stamped
@@ -141,6 +143,66 @@ def timed(
     }
 
 
+def pick_layout(
+    res: dict[str, Any], n: int | None = None, margin: float = 0.02, fc_within: float = 0.03
+) -> str:
+    """The layout flags a throughput run should take from a window study ``res``: the
+    fastest variant at ``n`` instances (the largest timed, by default; its longest
+    window with the statistics on from step 0) without an ``@`` edit, whose statistics
+    agreed with the first variant's (status and cycle counts equal, every accumulator
+    within 1e-3 of its scale), its
+    ``fc`` twin (its text + '+fc') instead where that is within ``fc_within`` of it
+    (it compiles in seconds), and '' (the defaults) unless it beats the first variant by more than
+    ``margin``. Raises ValueError naming what is missing where the study cannot decide
+    (nothing timed, no baseline row, no agreement check)."""
+    rates: dict[str, float] = {}
+    agreed: dict[str, bool] = {}
+    sizes = [r["n"] for v in res.get("variants", []) for r in v.get("rows", [])]
+    if not sizes:
+        raise ValueError("the window study timed no variant (no rows)")
+    n = max(sizes) if n is None else n
+    if not any("agreement_vs_first" in v for v in res["variants"]):
+        raise ValueError("the window study ran without its agreement check (--check-n 0)")
+    for v in res["variants"]:
+        at_n = [r for r in v.get("rows", []) if r["n"] == n]
+        if not at_n:
+            continue
+        # the longest window with the statistics on from step 0, as a study runs
+        row = max(at_n, key=lambda r: (r.get("statistics") == "stats_from_0", r["steps"]))
+        rates[v["variant"]] = row["instance_steps_per_s"]
+        a = v.get("agreement_vs_first", {})
+        agreed[v["variant"]] = bool(
+            a.get("status_equal", False)
+            and a.get("cycles_equal", False)
+            and all(x <= 1e-3 for x in a.values() if isinstance(x, float))
+        )
+    first = res["variants"][0]["variant"]
+    if first not in rates:
+        raise ValueError(f"the first variant {first!r} (the baseline) has no row at N = {n}")
+    ok = {k: x for k, x in rates.items() if "@" not in k and agreed[k]}
+    if not ok:
+        return ""
+    best = max(ok, key=ok.__getitem__)
+    base, _, flags = best.partition("::")
+    if "fc" not in flags.split("+"):
+        twin = f"{base}::{flags}+fc" if flags else f"{base}::fc"
+        if twin in ok and ok[twin] > (1.0 - fc_within) * ok[best]:
+            best = twin
+    return best.partition("::")[2] if ok[best] > (1.0 + margin) * rates[first] else ""
+
+
+def _latest(path: str) -> Path:
+    p = Path(path)
+    if p.is_dir():
+        found = sorted(p.glob("window_*.json"))
+        if not found:
+            raise SystemExit(f"--pick: no window_*.json in {p}")
+        return found[-1]
+    if not p.is_file():
+        raise SystemExit(f"--pick: {p} is neither a window JSON nor a folder of them")
+    return p
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", nargs="+", default=["4"])
@@ -161,7 +223,20 @@ def main() -> None:
     ap.add_argument("--check-steps", type=int, default=3000)
     ap.add_argument("--out", default="")
     ap.add_argument("--precompile", action="store_true", help="only build the sm_90 binaries")
+    ap.add_argument(
+        "--pick",
+        metavar="PATH",
+        help="only print the layout flags of pick_layout for a window JSON (or the "
+        "latest in a folder), '' for the defaults",
+    )
     a = ap.parse_args()
+    if a.pick:
+        src = _latest(a.pick)
+        try:
+            print(pick_layout(json.loads(src.read_text())))
+        except (ValueError, KeyError) as exc:
+            raise SystemExit(f"--pick: {src}: {exc}") from exc
+        return
 
     import warp_scsg as ws
     from warp_scsg.simulate import get_model, kernel_spec

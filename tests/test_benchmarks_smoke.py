@@ -213,6 +213,58 @@ def test_best_flags_skips_what_layout_flags_cannot_express(tmp_path):
     assert layouts.best_flags(path, 10) == "ga"
 
 
+def test_window_pick_layout(tmp_path, capsys):
+    """The device call's pick: fastest agreeing variant without an @ edit, its fc twin
+    within 3 %, the defaults unless it beats the first by more than 2 %."""
+    from benchmarks import window
+
+    same = {"acc_mesh": 1e-5, "state": 8e-5, "status_equal": True, "cycles_equal": True}
+
+    def v(text, rate, agree=same, n=10):
+        rows = [
+            {"n": n, "steps": 5090, "statistics": "stats_from_0", "instance_steps_per_s": rate},
+            # a short window, or one without the statistics, must not decide
+            {"n": n, "steps": 174, "statistics": "stats_from_0", "instance_steps_per_s": 99.0},
+            {"n": n, "steps": 5090, "statistics": "stats_off", "instance_steps_per_s": 99.0},
+        ]
+        return {"variant": text, "rows": rows, "agreement_vs_first": agree}
+
+    def pick(*variants, **kw):
+        return window.pick_layout({"variants": list(variants)}, **kw)
+
+    base = v("4", 1.0)
+    assert pick(base, v("4::xc+xs", 1.3), v("4::stats+np+xc+xs", 1.5)) == "stats+np+xc+xs"
+    # its fast-compile twin within 3 % wins; 4 % slower it does not
+    assert pick(base, v("4::xc+xs", 1.5), v("4::xc+xs+fc", 1.46)) == "xc+xs+fc"
+    assert pick(base, v("4::xc+xs", 1.5), v("4::xc+xs+fc", 1.44)) == "xc+xs"
+    assert pick(base, v("4::xc+xs", 1.01), v("4::fc", 1.0)) == ""  # within the 2 % margin
+    assert pick(v("4", 1.0), v("4::fc", 0.99)) == ""  # the baseline's twin: no gain
+    # an @ edit, a disagreeing variant and one at another N are never picked
+    bad = {**same, "cycles_equal": False}
+    drift = {**same, "acc_lsc": 2e-3}
+    assert pick(base, v("4@noflush", 9.0), v("4::np", 9.0, bad), v("4::ga", 9.0, drift)) == ""
+    assert pick(base, v("4::np", 1.2), v("4::ga", 9.0, n=5), n=10) == "np"
+    for res, what in [
+        ({"variants": [{"variant": "4", "rows": []}]}, "no rows"),
+        ({"variants": [{k: x for k, x in base.items() if k != "agreement_vs_first"}]}, "check"),
+        ({"variants": [v("4", 1.0, n=5), v("4::np", 2.0)]}, "baseline"),
+    ]:
+        with pytest.raises(ValueError, match=what):
+            window.pick_layout(res)
+    # the command line reads the latest window JSON of a folder
+    (tmp_path / "window_gpu_2026-01-01T0000.json").write_text(json.dumps({"variants": [base]}))
+    (tmp_path / "window_gpu_2026-01-02T0000.json").write_text(
+        json.dumps({"variants": [base, v("4::xc+xs", 2.0)]})
+    )
+    old = sys.argv
+    try:
+        sys.argv = ["window", "--pick", str(tmp_path)]
+        window.main()
+    finally:
+        sys.argv = old
+    assert capsys.readouterr().out.strip() == "xc+xs"
+
+
 def test_settled_window_covers_the_slowest_mesh(params, model):
     """Every timed window covers three periods of the slowest mesh at the rated speed,
     and warp_rate keeps to at least ``min_steps`` however short its target time."""
