@@ -328,10 +328,10 @@ def test_window_edit_removes_the_cycle_flushes(params, model, tmp_path, monkeypa
     assert all(v["load_and_warmup_s"] > 0 for v in res["variants"])
 
 
-def test_window_assignexc_edit_is_the_plain_layouts_line(model):
-    """benchmarks.window's 'assignexc' edit turns exactly the per-step excitation
-    publish of a native_publish layout back into the tile_assign of the plain layouts
-    (word for word), and matches nothing where there is no native publish."""
+def _apply_edit(model, edit: str, text: str, plain_text: str, marker: str):
+    """Layout ``text``'s fp32 source with benchmarks.window's ``edit`` applied: the
+    number of lines it replaced, the edited source, the edited line holding ``marker``
+    and the line holding it in layout ``plain_text`` (None where there is none)."""
     import re
 
     from benchmarks import window
@@ -340,46 +340,44 @@ def test_window_assignexc_edit_is_the_plain_layouts_line(model):
     from warp_scsg.simulate import kernel_spec
 
     spec = kernel_spec(model)
-    pattern, repl, _ = window.EDITS["assignexc"]
+    pattern, repl, _ = window.EDITS[edit]
 
-    def source(text):
-        return rk4.KernelLayout(**_resolved(_variant(text))).source(spec, "fp32")
+    def source(t):
+        return rk4.KernelLayout(**_resolved(_variant(t))).source(spec, "fp32")
 
-    edited, count = re.subn(pattern, repl, source("4::stats+np"), flags=re.M)
+    edited, count = re.subn(pattern, repl, source(text), flags=re.M)
+    line = next((x for x in edited.splitlines() if marker in x), None)
+    plain = next((x for x in source(plain_text).splitlines() if marker in x), None)
+    return count, edited, line, plain
+
+
+def test_window_assignexc_edit_is_the_plain_layouts_line(model):
+    """benchmarks.window's 'assignexc' edit turns exactly the per-step excitation
+    publish of a native_publish layout back into the tile_assign of the plain layouts
+    (word for word), and matches nothing where there is no native publish."""
+    from benchmarks import window
+    from warp_scsg.simulate import kernel_spec
+
+    marker = "excitation_base(lane, t, rpm0)"
+    count, _, line, plain = _apply_edit(model, "assignexc", "4::stats+np", "4::stats", marker)
     assert count == 1
-    line = next(x for x in edited.splitlines() if "excitation_base(lane, t, rpm0)" in x)
-    plain = next(x for x in source("4::stats").splitlines() if "excitation_base(lane, t" in x)
     assert line == plain and "wp.tile_assign(TB" in line
-    assert re.subn(pattern, repl, source("4"), flags=re.M)[1] == 0
+    assert _apply_edit(model, "assignexc", "4", "4", marker)[0] == 0
     with pytest.raises(SystemExit, match="matched nothing"):
-        window.edited_module("4@assignexc", spec)
+        window.edited_module("4@assignexc", kernel_spec(model))
 
 
 def test_window_assignrot_edit_is_the_plain_layouts_line(model):
     """The 'assignrot' edit turns exactly the once-per-launch rotation publish of a
     native_publish layout (with or without the cached excitation) back into the
     tile_assign of the plain layouts, word for word."""
-    import re
-
-    from benchmarks import window
-    from benchmarks.layouts import _resolved, _variant
-    from warp_scsg.kernels import rk4
-    from warp_scsg.simulate import kernel_spec
-
-    spec = kernel_spec(model)
-    pattern, repl, _ = window.EDITS["assignrot"]
-
-    def source(text):
-        return rk4.KernelLayout(**_resolved(_variant(text))).source(spec, "fp32")
-
+    marker = "rotation(lane, rpm0, dt)"
     for native, plain_text in (("4::stats+np+xc+xs", "4::stats+xc+xs"), ("4::stats+np", "4")):
-        edited, count = re.subn(pattern, repl, source(native), flags=re.M)
+        count, edited, line, plain = _apply_edit(model, "assignrot", native, plain_text, marker)
         assert count == 1, native
-        line = next(x for x in edited.splitlines() if "rotation(lane, rpm0, dt)" in x)
-        plain = next(x for x in source(plain_text).splitlines() if "rotation(lane, rpm0" in x)
         assert line == plain and "wp.tile_assign(TR" in line
         assert "publish_B(TR" not in edited
-    assert re.subn(pattern, repl, source("4::xc+xs"), flags=re.M)[1] == 0
+    assert _apply_edit(model, "assignrot", "4::xc+xs", "4", marker)[0] == 0
 
 
 def test_copy_for_carry_keeps_binaries_and_metadata_only(tmp_path):
