@@ -150,11 +150,11 @@ def pick_layout(
     fastest variant at ``n`` instances (the largest timed, by default; its longest
     window with the statistics on from step 0) without an ``@`` edit, whose statistics
     agreed with the first variant's (status and cycle counts equal, every accumulator
-    within 1e-3 of its scale), its
-    ``fc`` twin (its text + '+fc') instead where that is within ``fc_within`` of it
-    (it compiles in seconds), and '' (the defaults) unless it beats the first variant by more than
-    ``margin``. Raises ValueError naming what is missing where the study cannot decide
-    (nothing timed, no baseline row, no agreement check)."""
+    within 1e-3 of its scale), its ``fc`` twin (its text + '+fc') instead where that is
+    within ``fc_within`` of it (it compiles in seconds), and '' (the defaults) unless
+    it beats the first variant by more than ``margin``. Raises ValueError naming what
+    is missing where the study cannot decide (nothing timed, no baseline row, no
+    agreement check)."""
     rates: dict[str, float] = {}
     agreed: dict[str, bool] = {}
     sizes = [r["n"] for v in res.get("variants", []) for r in v.get("rows", [])]

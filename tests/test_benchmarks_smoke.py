@@ -213,7 +213,7 @@ def test_best_flags_skips_what_layout_flags_cannot_express(tmp_path):
     assert layouts.best_flags(path, 10) == "ga"
 
 
-def test_window_pick_layout(tmp_path, capsys):
+def test_window_pick_layout(tmp_path, capsys, monkeypatch):
     """The device call's pick: fastest agreeing variant without an @ edit, its fc twin
     within 3 %, the defaults unless it beats the first by more than 2 %."""
     from benchmarks import window
@@ -256,12 +256,8 @@ def test_window_pick_layout(tmp_path, capsys):
     (tmp_path / "window_gpu_2026-01-02T0000.json").write_text(
         json.dumps({"variants": [base, v("4::xc+xs", 2.0)]})
     )
-    old = sys.argv
-    try:
-        sys.argv = ["window", "--pick", str(tmp_path)]
-        window.main()
-    finally:
-        sys.argv = old
+    monkeypatch.setattr(sys, "argv", ["window", "--pick", str(tmp_path)])
+    window.main()
     assert capsys.readouterr().out.strip() == "xc+xs"
 
 
@@ -328,10 +324,11 @@ def test_window_edit_removes_the_cycle_flushes(params, model, tmp_path, monkeypa
     assert all(v["load_and_warmup_s"] > 0 for v in res["variants"])
 
 
-def _apply_edit(model, edit: str, text: str, plain_text: str, marker: str):
+def _apply_edit(model, edit: str, text: str, marker: str, plain_text: str | None = None):
     """Layout ``text``'s fp32 source with benchmarks.window's ``edit`` applied: the
     number of lines it replaced, the edited source, the edited line holding ``marker``
-    and the line holding it in layout ``plain_text`` (None where there is none)."""
+    and the line holding it in layout ``plain_text`` (None where there is none, or no
+    ``plain_text``)."""
     import re
 
     from benchmarks import window
@@ -347,7 +344,9 @@ def _apply_edit(model, edit: str, text: str, plain_text: str, marker: str):
 
     edited, count = re.subn(pattern, repl, source(text), flags=re.M)
     line = next((x for x in edited.splitlines() if marker in x), None)
-    plain = next((x for x in source(plain_text).splitlines() if marker in x), None)
+    plain = None
+    if plain_text is not None:
+        plain = next((x for x in source(plain_text).splitlines() if marker in x), None)
     return count, edited, line, plain
 
 
@@ -359,10 +358,10 @@ def test_window_assignexc_edit_is_the_plain_layouts_line(model):
     from warp_scsg.simulate import kernel_spec
 
     marker = "excitation_base(lane, t, rpm0)"
-    count, _, line, plain = _apply_edit(model, "assignexc", "4::stats+np", "4::stats", marker)
+    count, _, line, plain = _apply_edit(model, "assignexc", "4::stats+np", marker, "4::stats")
     assert count == 1
     assert line == plain and "wp.tile_assign(TB" in line
-    assert _apply_edit(model, "assignexc", "4", "4", marker)[0] == 0
+    assert _apply_edit(model, "assignexc", "4", marker)[0] == 0
     with pytest.raises(SystemExit, match="matched nothing"):
         window.edited_module("4@assignexc", kernel_spec(model))
 
@@ -373,11 +372,11 @@ def test_window_assignrot_edit_is_the_plain_layouts_line(model):
     tile_assign of the plain layouts, word for word."""
     marker = "rotation(lane, rpm0, dt)"
     for native, plain_text in (("4::stats+np+xc+xs", "4::stats+xc+xs"), ("4::stats+np", "4")):
-        count, edited, line, plain = _apply_edit(model, "assignrot", native, plain_text, marker)
+        count, edited, line, plain = _apply_edit(model, "assignrot", native, marker, plain_text)
         assert count == 1, native
         assert line == plain and "wp.tile_assign(TR" in line
         assert "publish_B(TR" not in edited
-    assert _apply_edit(model, "assignrot", "4::xc+xs", "4", marker)[0] == 0
+    assert _apply_edit(model, "assignrot", "4::xc+xs", marker)[0] == 0
 
 
 def test_copy_for_carry_keeps_binaries_and_metadata_only(tmp_path):
