@@ -16,7 +16,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["latest", "render", "main"]
+__all__ = ["latest", "render", "main", "preset_of", "latest_preset_per_card"]
 
 
 def _load(p: Path) -> dict[str, Any] | None:
@@ -63,6 +63,44 @@ def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
         if card not in best or _rank(r) >= _rank(best[card][1]):
             best[card] = (p, r)
     return [best[c] for c in sorted(best, key=lambda c: ("H100" not in c, c))]
+
+
+def preset_of(r: dict[str, Any]) -> str | None:
+    """The name of the ``warp_scsg.simulate.LAYOUT_PRESETS`` entry (not "default") that a
+    run's ``lane_defaults_override`` is, or None (no override, or one that is no preset)."""
+    over = r.get("lane_defaults_override")
+    if not over:
+        return None
+    if isinstance(over, str):
+        over = json.loads(over)
+    from warp_scsg.simulate import LAYOUT_PRESETS
+
+    for name, knobs in LAYOUT_PRESETS.items():
+        if name != "default" and knobs == over:
+            return name
+    return None
+
+
+def latest_preset_per_card(results: Path) -> list[tuple[str, tuple[Path, dict[str, Any]]]]:
+    """For each card, the newest full GPU run over settled windows of each named preset's
+    kernel (see :func:`preset_of`), as (preset, (path, run)), the H100 first."""
+    best: dict[tuple[str, str], tuple[Path, dict[str, Any]]] = {}
+    for p in sorted(results.glob("throughput_*.json")):
+        r = _load(p)
+        if r is None or r.get("kind") != "gpu":
+            continue
+        if "speedup_vs_jax_at_best" not in (r.get("summary") or {}):
+            continue
+        if window_kind(r.get("model") or {})[0] != "settled":
+            continue
+        name = preset_of(r)
+        if name is None:
+            continue
+        key = (_card(r), name)
+        if key not in best or _date(r) >= _date(best[key][1]):
+            best[key] = (p, r)
+    order = sorted(best, key=lambda k: ("H100" not in k[0], k))
+    return [(k[1], best[k]) for k in order]
 
 
 def _rank(r: dict[str, Any]) -> tuple[int, bool, str]:
@@ -134,12 +172,21 @@ _PEER_NAMES = {
 }
 
 
-def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
-    """The markdown text."""
+def render(
+    gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None, preset: str | None = None
+) -> str:
+    """The markdown text; ``preset``: the name of the layout preset the GPU run timed, for
+    the headings (None: the package's default kernel)."""
     out: list[str] = []
     a = out.append
     warp_rate: dict[int, float] = {}
     best_gpu = None
+    if preset:
+        a(
+            f'With the `{preset}` layout preset (`simulate(layout="{preset}")`, a study\'s '
+            f'`[simulation] layout = "{preset}"`, `scsg study run --layout {preset}`):'
+        )
+        a("")
     a("Instance-steps per second (instances x RK4 steps / wall second, after compile), full")
     a("model, fp32 unless noted, dt from the parameter file, statistics accumulated every step.")
     a("")
@@ -183,7 +230,8 @@ def render(gpu: tuple[Path, dict] | None, cpu: tuple[Path, dict] | None) -> str:
         g = gpu[1]
         sm = g.get("summary") or {}
         t = sm.get("targets") or {}
-        a(f"Targets of issue 7 on {_card(g)} ({_date(g)[:10]}, `{gpu[0].name}`):")
+        with_preset = f" with the `{preset}` preset" if preset else ""
+        a(f"Targets of issue 7 on {_card(g)}{with_preset} ({_date(g)[:10]}, `{gpu[0].name}`):")
         a("")
         a("| target | measured | met |")
         a("|---|---|---|")
@@ -405,6 +453,8 @@ def render_all(results: Path) -> str:
     gpus = latest_gpu_per_card(results) or [None]
     # the CPU rows once, with the first (target) card's ratios
     parts = [render(gpu, got["cpu"] if k == 0 else None) for k, gpu in enumerate(gpus)]
+    # the opt-in presets' runs after the default kernel's: they trade compile time for speed
+    parts += [render(gpu, None, name) for name, gpu in latest_preset_per_card(results)]
     lay = render_layouts(results)
     if lay:
         parts.append(lay)

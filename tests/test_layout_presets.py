@@ -154,8 +154,9 @@ def test_preset_reaches_the_gpu_kernel_as_defaults(params, monkeypatch):
 
 def test_preset_knobs_are_shed_and_give_way_like_defaults(model):
     """fit_shared_memory: a preset's knobs are defaults. A card with less shared memory
-    turns its stats_shared off (as it would a default one), a caller's stats_gather
-    drops it, and the caller's own knobs are kept."""
+    turns its stats_shared off first, then its excitation cache (as it would default
+    ones), a caller's stats_gather drops stats_shared, and the caller's own knobs are
+    kept."""
     from warp_scsg.kernels.rk4 import KernelLayout, fit_shared_memory
     from warp_scsg.simulate import kernel_spec
 
@@ -163,11 +164,20 @@ def test_preset_knobs_are_shed_and_give_way_like_defaults(model):
     preset = LAYOUT_PRESETS["throughput"]
     full, dropped = fit_shared_memory(spec, "fp32", 4, {}, None, preset)
     assert full.stats_shared and full.native_publish and dropped == ()
-    # a limit that holds the default's tiles but not the statistics tile
-    limit = KernelLayout(4).shared_bytes(spec, "fp32")
+    assert full.cache_excitation and full.spread_excitation
+    # a limit that holds the cached excitation's tiles but not the statistics tile
+    cached = KernelLayout(4, cache_excitation=True, spread_excitation=True)
+    limit = cached.shared_bytes(spec, "fp32")
     assert full.shared_bytes(spec, "fp32") > limit
     lay, dropped = fit_shared_memory(spec, "fp32", 4, {}, limit, preset)
     assert dropped == ("stats_shared",) and lay.native_publish and not lay.stats_shared
+    assert lay.cache_excitation and lay.spread_excitation
+    # one that holds only the default's tiles: the cache goes too, with its spread
+    limit = KernelLayout(4).shared_bytes(spec, "fp32")
+    assert cached.shared_bytes(spec, "fp32") > limit
+    lay, dropped = fit_shared_memory(spec, "fp32", 4, {}, limit, preset)
+    assert dropped == ("stats_shared", "cache_excitation", "spread_excitation")
+    assert lay.native_publish and not (lay.stats_shared or lay.cache_excitation)
     # set by the caller, the same knob is kept and what does not fit is said
     lay, dropped = fit_shared_memory(spec, "fp32", 4, {"stats_shared": True}, limit, preset)
     assert lay.stats_shared and "stats_shared" not in dropped
@@ -191,20 +201,44 @@ def test_cli_offers_exactly_the_presets(tmp_path, capsys):
     assert args.layout == "default"
 
 
-def test_throughput_preset_is_bitwise_the_default_on_the_cpu(params):
-    """The same arithmetic in the same order: the 4-lane fp32 kernel in the default and
-    the "throughput" layouts (run on the CPU as fibres) give bit-identical statistics
-    for 16 varied instances over 0.12 s, past the first load-sharing flush of both
-    planetary stages (0.102 s, tests/test_benchmarks_smoke.py). On a GPU the compiler may
-    contract differently; there the lanes' tolerance holds (tests/test_lanes.py)."""
+def test_throughput_preset_on_the_cpu_is_the_default_to_rounding(params):
+    """The 4-lane fp32 kernel in the default and the "throughput" layouts (run on the CPU
+    as fibres), 16 varied instances over 0.12 s, past the first load-sharing flush of
+    both planetary stages (0.102 s, tests/test_benchmarks_smoke.py). The shared-memory
+    knobs (stats_shared, native_publish) do the same arithmetic in the same order, so
+    with them alone the statistics are bit-identical. The cached excitation forms the
+    stage times' excitation in another order of operations (docs/gpu.md,
+    cache_excitation), so the whole preset differs by fp32 rounding carried through the
+    run: here up to
+    ~2e-5 of each statistic's scale (7.6e-5 of the mean torque on the torque's ripple),
+    held to 1e-4 (the GPU window study's agreement
+    check, benchmarks/window.py, saw up to 1e-4 of scale on the final state). On a GPU
+    the compiler may contract differently; there the lanes' tolerance holds
+    (tests/test_lanes.py)."""
     from benchmarks.jax_peer import varied_inputs
 
     inputs = varied_inputs(params, 16)
     kw = dict(duration=0.12, window_start=0.0, device="cpu", lanes=4, precision="fp32")
     a = warp_scsg.simulate(params, inputs, **kw)
-    b = warp_scsg.simulate(params, inputs, layout_options=LAYOUT_PRESETS["throughput"], **kw)
+    shared = {k: LAYOUT_PRESETS["throughput"][k] for k in ("stats_shared", "native_publish")}
+    b = warp_scsg.simulate(params, inputs, layout_options=shared, **kw)
+    c = warp_scsg.simulate(params, inputs, layout_options=LAYOUT_PRESETS["throughput"], **kw)
     assert b.meta["layout"]["stats_shared"] and b.meta["layout"]["native_publish"]
-    assert not a.meta["layout"]["stats_shared"]
+    assert c.meta["layout"]["cache_excitation"] and c.meta["layout"]["spread_excitation"]
+    assert not a.meta["layout"]["stats_shared"] and not a.meta["layout"]["cache_excitation"]
     assert np.isfinite(a.stats["H_rp"]).all() and (a.stats["H_rp"] > 1.0).all()
+    worst = 0.0
     for k in a.stats:
         np.testing.assert_array_equal(a.stats[k], b.stats[k], err_msg=k)
+        ref = np.asarray(a.stats[k], dtype=np.float64)
+        got = np.asarray(c.stats[k], dtype=np.float64)
+        assert got.shape == ref.shape, k
+        # spreads of T_e are ~1e-3 of T_e: compare them on the mean torque's scale, as
+        # tests/test_lanes.py does
+        on = "torque_em_mean" if k in ("torque_em_std", "torque_em_ripple") else k
+        scale = max(float(np.abs(np.asarray(a.stats[on], dtype=np.float64)).max()), 1e-30)
+        rel = float(np.abs(got - ref).max()) / scale
+        assert rel <= 1e-4, f"{k}: {rel:.3g} of its scale"
+        worst = max(worst, rel)
+    # the cache is really in the arithmetic (else the tolerance above tests nothing)
+    assert worst > 0.0

@@ -73,3 +73,46 @@ def test_a_settled_run_is_the_cards_table_run(tmp_path):
     text = readme_table.render(run("1300", 50, False), None)
     assert "may be biased up" in text and "fewer than the" in text
     assert "short windows: biased up" in readme_table.render(run("1400"), None)
+
+
+def test_a_preset_run_gets_its_own_block(tmp_path):
+    """A settled run whose lane defaults were replaced by a named preset's knobs is shown
+    after the default kernel's, headed with the preset; another override, or a preset
+    run over short windows, is not."""
+    from warp_scsg.simulate import LAYOUT_PRESETS
+
+    def run(hhmm, override, steps=5090):
+        r = {
+            "kind": "gpu",
+            "environment": {
+                "date": f"2026-12-17T{hhmm[:2]}:{hhmm[2:]}",
+                "nvidia_smi": {"name": "NVIDIA H200"},
+            },
+            "summary": {"speedup_vs_jax_at_best": 9.0, "warp_best": {"n": 1}},
+            "model": {
+                "dt": 2e-5,
+                "window_steps": steps,
+                "window_simulated_s": steps * 2e-5,
+                "window_settled": steps >= 5090,
+            },
+            **({"lane_defaults_override": override} if override is not None else {}),
+        }
+        path = tmp_path / f"throughput_h200_2026-12-17T{hhmm}.json"
+        path.write_text(json.dumps(r))
+        return path, r
+
+    preset = dict(LAYOUT_PRESETS["throughput"])
+    run("0900", None)
+    assert readme_table.latest_preset_per_card(tmp_path) == []
+    run("1000", {"stats_gather": True})  # no preset
+    run("1100", preset, steps=50)  # a preset, but short windows
+    assert readme_table.latest_preset_per_card(tmp_path) == []
+    want = run("1200", preset)
+    run("1300", json.dumps(preset), steps=50)
+    assert readme_table.preset_of(want[1]) == "throughput"
+    assert readme_table.preset_of({"lane_defaults_override": json.dumps(preset)}) == "throughput"
+    assert readme_table.latest_preset_per_card(tmp_path) == [("throughput", want)]
+    text = readme_table.render_all(tmp_path)
+    default_at = text.index("Targets of issue 7 on NVIDIA H200 (")
+    preset_at = text.index("Targets of issue 7 on NVIDIA H200 with the `throughput` preset")
+    assert default_at < preset_at and 'layout = "throughput"' in text

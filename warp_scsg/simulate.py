@@ -47,21 +47,30 @@ __all__ = [
 #: named lane layouts of the GPU kernel for ``simulate(layout=...)`` and a study's
 #: ``simulation.layout``: name -> knobs over ``kernels.rk4.LANE_DEFAULTS``. Both compute
 #: the same numbers (tests/test_lanes.py); they trade compile time against speed. Measured
-#: on an H200, fp32, N = 1e6, windows of 5090 steps with the statistics on
-#: (benchmarks/results/window_nvidia-h200_2026-12-16T1021.json and T1028):
+#: on an H200, fp32, windows of 5090 steps with the statistics on from step 0:
 #:
-#: - "default": 3.38e8 instance-steps/s; NVRTC compiles it in 17 s on a 2-core CPU and
-#:   28 s on the GPU host (throughput_*T1015 cold_compile), which keeps a cold 10,000-
-#:   instance study inside a minute;
-#: - "throughput": the statistics in a shared tile and native exchange stores, 4.25e8
-#:   (+26 %), but NVRTC takes 108 s on a 2-core CPU (about 3 min on the H200 host: 185 s
-#:   of the T1028 call's 239 s lay outside its runs, imports included). The kernel is
-#:   specialised to the gearbox parameters and cached, so this pays for long runs or
-#:   repeated studies of one gearbox (break-even about 2.5e11 instance-steps for a cold
-#:   cache, ~1.6e6 instances x 3 s).
+#: - "default": 3.38e8 instance-steps/s at N = 1e6 (window_nvidia-h200_2026-12-17T1204:
+#:   3.376e8); NVRTC compiles it in 17 s on a 2-core CPU and 28 s on the GPU host
+#:   (throughput_*T1015 cold_compile), which keeps a cold 10,000-instance study inside a
+#:   minute (~48 s, T1015);
+#: - "throughput": the statistics in a shared tile, native exchange stores, and the
+#:   excitation cached once a step and spread over the lanes (`stats+np+xc+xs`):
+#:   4.70e8 at N = 1e6 (+39 %; window T1204), 4.69e8 at N = 1e5 and 9.45x the JAX peer
+#:   there (throughput_nvidia-h200_2026-12-17T1207). It replaced `stats+np` (4.18e8 at
+#:   1e6 on the same warm machine, window T1211). NVRTC takes ~130 s on a 2-core CPU and
+#:   148 s on the H200 host (T1207 cold_compile), so a cold 10,000 x 3 s study takes
+#:   ~162 s against 15 s warm. The kernel is specialised to the gearbox parameters and
+#:   cached, so this pays for long runs or repeated studies of one gearbox (break-even
+#:   for a cold cache: 120 s more compile / (1/3.38e8 - 1/4.70e8) s saved an
+#:   instance-step = 1.4e11 instance-steps, ~1e6 instances x 3 s).
 LAYOUT_PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
-    "throughput": {"stats_shared": True, "native_publish": True},
+    "throughput": {
+        "stats_shared": True,
+        "native_publish": True,
+        "cache_excitation": True,
+        "spread_excitation": True,
+    },
 }
 
 
