@@ -10,13 +10,15 @@ bash .wp/b/install.sh || exit $?
 pip install -q --no-index --no-deps --target /tmp/site .whl/*.whl || exit $?
 export PYTHONPATH=/tmp/site:$PWD WARP_SCSG_KERNEL_CACHE=$PWD/.wpcarry PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,clocks.max.sm,power.limit --format=csv
-VARIANTS=${VARIANTS:-"4 4::xc+xs 4::stats+np+xc+xs 4::xc+xs+fc 4::stats+np+xc+xs+fc"}
+# default: the throughput preset against session 14's untimed candidates on it (the
+# default kernel and the fc forms were timed in session 14: benchmarks/NOTES.md)
+VARIANTS=${VARIANTS:-"4::stats+np+xc+xs 4::stats+np+xc+xs+ss 4::stats+np+evel+xc+xs 4::stats+np+xc+xs@assignrot"}
 # shellcheck disable=SC2086
 timeout "${WIN_LIMIT:-190}" python -m benchmarks.window --out "$OUT" --variants $VARIANTS \
   --sizes 1e6 --steps 5090 --windows stats_from_0
 echo "window study done at ${SECONDS} s"
 # the fastest agreeing layout without an '@' edit, its fast-compile twin if within 3 %,
-# none (the defaults) unless it beats the first variant by more than 2 %
+# the first variant's layout unless it beats that by more than 2 %
 L=$(python -m benchmarks.window --pick "$OUT") || L=""
 TP_BUDGET=$((${CALL_LIMIT:-590} - SECONDS - 45))
 if [ "$TP_BUDGET" -ge 380 ]; then

@@ -253,7 +253,7 @@ def render(
         if "speedup_vs_jax_at_best" in sm:
             a(
                 f"| >= {_fmt(t.get('speedup_vs_jax'))}x the JAX peer at the same N | "
-                f"{_fmt(sm['speedup_vs_jax_at_best'])}x (min over N "
+                f"{_fmt(sm['speedup_vs_jax_at_best'])}x{_ratio_n(sm)} (min over N "
                 f"{_fmt(sm.get('speedup_vs_jax_min'))}x) | "
                 f"{'yes' if sm.get('target_vs_jax_met') else 'no'}{biased} |"
             )
@@ -349,6 +349,17 @@ def render(
     if src:
         a("Source: " + ", ".join(f"`benchmarks/results/{p[0].name}`" for p in src))
     return "\n".join(out)
+
+
+def _ratio_n(sm: dict[str, Any]) -> str:
+    """' at N = n' for the N of ``speedup_vs_jax_at_best``: Warp's best N where JAX ran
+    there, else the largest N both ran (``benchmarks.throughput.summarize``); '' for a
+    file without the per-N ratios."""
+    by_n = sm.get("speedup_vs_jax_by_n") or {}
+    if not by_n:
+        return ""
+    best = str((sm.get("warp_best") or {}).get("n"))
+    return f" at N = {best if best in by_n else max(by_n, key=int)}"
 
 
 def _e2e_met(sm: dict[str, Any]) -> str:
@@ -452,9 +463,18 @@ def render_all(results: Path) -> str:
     got = latest(results)
     gpus = latest_gpu_per_card(results) or [None]
     # the CPU rows once, with the first (target) card's ratios
-    parts = [render(gpu, got["cpu"] if k == 0 else None) for k, gpu in enumerate(gpus)]
-    # the opt-in presets' runs after the default kernel's: they trade compile time for speed
-    parts += [render(gpu, None, name) for name, gpu in latest_preset_per_card(results)]
+    parts = [
+        render(gpu, got["cpu"] if k == 0 else None, preset_of(gpu[1]) if gpu else None)
+        for k, gpu in enumerate(gpus)
+    ]
+    # the opt-in presets' runs after the default kernel's (they trade compile time for
+    # speed), less any that is already a card's table run
+    shown = {gpu[0] for gpu in gpus if gpu}
+    parts += [
+        render(gpu, None, name)
+        for name, gpu in latest_preset_per_card(results)
+        if gpu[0] not in shown
+    ]
     lay = render_layouts(results)
     if lay:
         parts.append(lay)

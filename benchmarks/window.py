@@ -151,8 +151,9 @@ def pick_layout(
     window with the statistics on from step 0) without an ``@`` edit, whose statistics
     agreed with the first variant's (status and cycle counts equal, every accumulator
     within 1e-3 of its scale), its ``fc`` twin (its text + '+fc') instead where that is
-    within ``fc_within`` of it (it compiles in seconds), and '' (the defaults) unless
-    it beats the first variant by more than ``margin``. Raises ValueError naming what
+    within ``fc_within`` of it (it compiles in seconds), and the first variant's flags
+    (less any ``@`` edit; '' for a first variant of the defaults) unless it beats the
+    first variant by more than ``margin``. Raises ValueError naming what
     is missing where the study cannot decide (nothing timed, no baseline row, no
     agreement check)."""
     rates: dict[str, float] = {}
@@ -179,16 +180,18 @@ def pick_layout(
     first = res["variants"][0]["variant"]
     if first not in rates:
         raise ValueError(f"the first variant {first!r} (the baseline) has no row at N = {n}")
+    # the baseline's own flags where nothing beats it (a study may start from a preset)
+    first_flags = first.partition("@")[0].partition("::")[2]
     ok = {k: x for k, x in rates.items() if "@" not in k and agreed[k]}
     if not ok:
-        return ""
+        return first_flags
     best = max(ok, key=ok.__getitem__)
     base, _, flags = best.partition("::")
     if "fc" not in flags.split("+"):
         twin = f"{base}::{flags}+fc" if flags else f"{base}::fc"
         if twin in ok and ok[twin] > (1.0 - fc_within) * ok[best]:
             best = twin
-    return best.partition("::")[2] if ok[best] > (1.0 + margin) * rates[first] else ""
+    return best.partition("::")[2] if ok[best] > (1.0 + margin) * rates[first] else first_flags
 
 
 def _latest(path: str) -> Path:

@@ -215,7 +215,7 @@ def test_best_flags_skips_what_layout_flags_cannot_express(tmp_path):
 
 def test_window_pick_layout(tmp_path, capsys, monkeypatch):
     """The device call's pick: fastest agreeing variant without an @ edit, its fc twin
-    within 3 %, the defaults unless it beats the first by more than 2 %."""
+    within 3 %, the first variant's layout unless it beats it by more than 2 %."""
     from benchmarks import window
 
     same = {"acc_mesh": 1e-5, "state": 8e-5, "status_equal": True, "cycles_equal": True}
@@ -244,6 +244,11 @@ def test_window_pick_layout(tmp_path, capsys, monkeypatch):
     drift = {**same, "acc_lsc": 2e-3}
     assert pick(base, v("4@noflush", 9.0), v("4::np", 9.0, bad), v("4::ga", 9.0, drift)) == ""
     assert pick(base, v("4::np", 1.2), v("4::ga", 9.0, n=5), n=10) == "np"
+    # a study that starts from a preset keeps it unless beaten by the margin
+    preset = v("4::stats+np+xc+xs", 1.0)
+    assert pick(preset, v("4::stats+np+xc+xs+ss", 1.01), v("4", 0.7)) == "stats+np+xc+xs"
+    assert pick(preset, v("4::stats+np+xc+xs+ss", 1.05)) == "stats+np+xc+xs+ss"
+    assert pick(v("4::stats+np@assignrot", 1.0), v("4::np", 1.01)) == "stats+np"
     for res, what in [
         ({"variants": [{"variant": "4", "rows": []}]}, "no rows"),
         ({"variants": [{k: x for k, x in base.items() if k != "agreement_vs_first"}]}, "check"),

@@ -116,3 +116,31 @@ def test_a_preset_run_gets_its_own_block(tmp_path):
     default_at = text.index("Targets of issue 7 on NVIDIA H200 (")
     preset_at = text.index("Targets of issue 7 on NVIDIA H200 with the `throughput` preset")
     assert default_at < preset_at and 'layout = "throughput"' in text
+
+
+def test_a_preset_run_that_is_the_cards_table_run_is_shown_once(tmp_path):
+    """Where a card's only settled run is a preset's, it is the card's table run (settled
+    windows rank first), headed with its preset, and not repeated as a preset block."""
+    from warp_scsg.simulate import LAYOUT_PRESETS
+
+    r = {
+        "kind": "gpu",
+        "environment": {"date": "2026-12-17T12:31", "nvidia_smi": {"name": "NVIDIA H100"}},
+        "summary": {
+            "speedup_vs_jax_at_best": 11.0,
+            "speedup_vs_jax_by_n": {"100": 7.0, "1000000": 11.0},
+            "warp_best": {"n": 300000},
+        },
+        "model": {"dt": 2e-5, "window_steps": 5090, "window_simulated_s": 0.1018},
+        "lane_defaults_override": dict(LAYOUT_PRESETS["throughput"]),
+    }
+    (tmp_path / "throughput_h100_2026-12-17T1231.json").write_text(json.dumps(r))
+    old = {**r, "environment": {**r["environment"], "date": "2026-12-13T08:09"}}
+    old.pop("lane_defaults_override")
+    old["model"] = {"dt": 2e-5}  # target-time windows only
+    (tmp_path / "throughput_h100_2026-12-13T0809.json").write_text(json.dumps(old))
+    text = readme_table.render_all(tmp_path)
+    assert text.count("Targets of issue 7 on NVIDIA H100") == 1
+    assert "Targets of issue 7 on NVIDIA H100 with the `throughput` preset" in text
+    # the ratio's N: Warp's best N has no JAX row, so the largest N both ran
+    assert "11x at N = 1000000" in text
