@@ -776,7 +776,10 @@ def resume_study(
 
     ``device``, ``precision``, ``batch_size`` and ``layout`` (a name of
     ``warp_scsg.simulate.LAYOUT_PRESETS``) override the recorded settings for this
-    resume only; a layout changes the kernel, not the numbers."""
+    resume only. A layout changes the kernel, not the model: the batches it computes
+    differ from the recorded layout's by fp32 rounding (within 1e-4 of each statistic's
+    scale, tests/test_layout_presets.py; in fp64 within 1e-10), so a store resumed
+    under another layout is no longer bit-identical to one run straight through."""
     t0 = time.perf_counter()
     _check_layout(layout)
     _require_store_packages()

@@ -45,9 +45,15 @@ __all__ = [
 ]
 
 #: named lane layouts of the GPU kernel for ``simulate(layout=...)`` and a study's
-#: ``simulation.layout``: name -> knobs over ``kernels.rk4.LANE_DEFAULTS``. Both compute
-#: the same numbers (tests/test_lanes.py); they trade compile time against speed. Measured
-#: on an H200, fp32, windows of 5090 steps with the statistics on from step 0:
+#: ``simulation.layout``: name -> knobs over ``kernels.rk4.LANE_DEFAULTS``. Both integrate
+#: the same model: in fp64 both match one thread per instance within 1e-10
+#: (tests/test_lanes.py), in fp32 they differ by rounding, within 1e-4 of each
+#: statistic's scale (tests/test_layout_presets.py). They trade compile time against
+#: speed. On the H100 (fp32, N = 1e6, windows of 5090 steps with the statistics on from
+#: step 0; window_nvidia-h100-80gb-hbm3_2026-12-17T1230): default 3.39e8 instance-steps/s,
+#: "throughput" 4.80e8 (4.85e8 at N = 3e5 and 10.6-11.1x the JAX peer at N = 1e4-1e6,
+#: throughput_nvidia-h100-80gb-hbm3_2026-12-17T1231; 201 s cold compile there). On an
+#: H200, same windows:
 #:
 #: - "default": 3.38e8 instance-steps/s at N = 1e6 (window_nvidia-h200_2026-12-17T1204:
 #:   3.376e8); NVRTC compiles it in 17 s on a 2-core CPU and 28 s on the GPU host
