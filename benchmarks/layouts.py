@@ -115,16 +115,35 @@ def flags_of(v: dict[str, Any]) -> str:
     return "+".join(out)
 
 
+#: the largest max |other - base| / max |base| of any accumulator (and the final state)
+#: for a layout to count as computing the first layout's numbers: fp32 rounding carried
+#: through a run reached 1.03e-4 in the kept runs (a cached excitation, session 14)
+AGREEMENT_TOL = 1e-3
+
+
+def agrees(agree: dict[str, Any]) -> bool:
+    """Whether an ``agreement_vs_first`` record (:func:`agreement`) says the layout
+    computes the first layout's numbers: status and cycle counts equal and every
+    relative difference within :data:`AGREEMENT_TOL`. A record without either equality
+    (a file before the check) does not agree."""
+    return bool(
+        agree.get("status_equal", False)
+        and agree.get("cycles_equal", False)
+        and all(x <= AGREEMENT_TOL for x in agree.values() if isinstance(x, float))
+    )
+
+
 def best_flags(path: str | Path, n: int) -> str:
     """Flags (:func:`flags_of`) of the fastest layout at ``n`` instances in a layouts
     JSON, among the 4-lane layouts without a register cap, with ``shared_own`` (what
     ``--layout`` can express) and whose statistics agreed with the first layout's
-    (status and cycle counts equal)."""
+    (:func:`agrees`)."""
     res = json.loads(Path(path).read_text())
     best, rate = None, -1.0
     for v in res["variants"]:
-        agree = v.get("agreement_vs_first", {})
-        if v["lanes"] != 4 or v.get("max_registers") or not agree.get("status_equal"):
+        if v["lanes"] != 4 or v.get("max_registers"):
+            continue
+        if not agrees(v.get("agreement_vs_first", {})):
             continue
         if not v.get("shared_own", True):
             continue  # not a LANE_DEFAULTS knob: --layout cannot give it

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.layouts import _resolved, _variant, agreement, save_stamped
+from benchmarks.layouts import _resolved, _variant, agreement, agrees, save_stamped
 from benchmarks.readme_table import layout_label
 from benchmarks.throughput import _pool, _tile, environment
 
@@ -146,16 +146,18 @@ def timed(
 def pick_layout(
     res: dict[str, Any], n: int | None = None, margin: float = 0.02, fc_within: float = 0.03
 ) -> str:
-    """The layout flags a throughput run should take from a window study ``res``: the
-    fastest variant at ``n`` instances (the largest timed, by default; its longest
+    """The layout flags a throughput run should take from a window study ``res``.
+
+    The fastest variant at ``n`` instances (the largest timed, by default; its longest
     window with the statistics on from step 0) without an ``@`` edit, whose statistics
-    agreed with the first variant's (status and cycle counts equal, every accumulator
-    within 1e-3 of its scale), its ``fc`` twin (its text + '+fc') instead where that is
-    within ``fc_within`` of it (it compiles in seconds), and the first variant's flags
-    (less any ``@`` edit; '' for a first variant of the defaults) unless it beats the
-    first variant by more than ``margin``. Raises ValueError naming what
-    is missing where the study cannot decide (nothing timed, no baseline row, no
-    agreement check)."""
+    agreed with the first variant's (:func:`benchmarks.layouts.agrees`: status and
+    cycle counts equal, every accumulator within 1e-3 of its scale); its ``fc`` twin
+    (its text + '+fc') instead where that is within ``fc_within`` of it (it compiles in
+    seconds); and the first variant's flags (less any ``@`` edit; '' for a first
+    variant of the defaults) unless it beats the first variant by more than
+    ``margin``. Raises ValueError naming what is missing where the study cannot decide
+    (nothing timed, no baseline row, no agreement check).
+    """
     rates: dict[str, float] = {}
     agreed: dict[str, bool] = {}
     sizes = [r["n"] for v in res.get("variants", []) for r in v.get("rows", [])]
@@ -171,12 +173,7 @@ def pick_layout(
         # the longest window with the statistics on from step 0, as a study runs
         row = max(at_n, key=lambda r: (r.get("statistics") == "stats_from_0", r["steps"]))
         rates[v["variant"]] = row["instance_steps_per_s"]
-        a = v.get("agreement_vs_first", {})
-        agreed[v["variant"]] = bool(
-            a.get("status_equal", False)
-            and a.get("cycles_equal", False)
-            and all(x <= 1e-3 for x in a.values() if isinstance(x, float))
-        )
+        agreed[v["variant"]] = agrees(v.get("agreement_vs_first", {}))
     first = res["variants"][0]["variant"]
     if first not in rates:
         raise ValueError(f"the first variant {first!r} (the baseline) has no row at N = {n}")

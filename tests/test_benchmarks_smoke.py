@@ -196,9 +196,14 @@ def test_best_flags_skips_what_layout_flags_cannot_express(tmp_path):
 
     def row(rate, **knobs):
         v = {**LANE_DEFAULTS, "lanes": 4, "max_registers": None, "shared_own": True, **knobs}
-        v["agreement_vs_first"] = {"status_equal": True}
+        v["agreement_vs_first"] = {"status_equal": True, "cycles_equal": True, "state": 1e-5}
         v["rates"] = [{"n": 10, "instance_steps_per_s": rate}]
         return v
+
+    drift = row(8.0, stats_gather=True, native_publish=True)
+    drift["agreement_vs_first"]["acc_lsc"] = 2e-3  # beyond the agreement rule
+    no_cycles = row(7.0, native_publish=True)
+    no_cycles["agreement_vs_first"].pop("cycles_equal")  # a file before the check
 
     res = {
         "variants": [
@@ -206,6 +211,8 @@ def test_best_flags_skips_what_layout_flags_cannot_express(tmp_path):
             row(3.0, shared_own=False, native_publish=True),  # fastest, not expressible
             row(2.0, stats_gather=True),
             row(9.0, max_registers=168),  # capped: left out
+            drift,
+            no_cycles,
         ]
     }
     path = tmp_path / "layouts_x.json"
