@@ -53,16 +53,23 @@ def latest_gpu_per_card(results: Path) -> list[tuple[Path, dict[str, Any]]]:
     (``model.window_steps``) before any run timed without them, and a run of the
     package's kernel before one with its lane defaults replaced, whatever their dates."""
     best: dict[str, tuple[Path, dict[str, Any]]] = {}
-    for p in sorted(results.glob("throughput_*.json")):
-        r = _load(p)
-        if r is None or r.get("kind") != "gpu":
-            continue
-        if "speedup_vs_jax_at_best" not in (r.get("summary") or {}):
-            continue  # a partial run (e.g. --no-jax): kept, but not the table's run
+    for p, r in _full_gpu_runs(results):
         card = _card(r)
         if card not in best or _rank(r) >= _rank(best[card][1]):
             best[card] = (p, r)
     return [best[c] for c in sorted(best, key=lambda c: ("H100" not in c, c))]
+
+
+def _full_gpu_runs(results: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """Every readable GPU throughput run in ``results`` with the JAX comparison, by file
+    name; a partial run (e.g. --no-jax) is kept on disk but is no table's run."""
+    out = []
+    for p in sorted(results.glob("throughput_*.json")):
+        r = _load(p)
+        if r is not None and r.get("kind") == "gpu":
+            if "speedup_vs_jax_at_best" in (r.get("summary") or {}):
+                out.append((p, r))
+    return out
 
 
 def preset_of(r: dict[str, Any]) -> str | None:
@@ -85,12 +92,7 @@ def latest_preset_per_card(results: Path) -> list[tuple[str, tuple[Path, dict[st
     """For each card, the newest full GPU run over settled windows of each named preset's
     kernel (see :func:`preset_of`), as (preset, (path, run)), the H100 first."""
     best: dict[tuple[str, str], tuple[Path, dict[str, Any]]] = {}
-    for p in sorted(results.glob("throughput_*.json")):
-        r = _load(p)
-        if r is None or r.get("kind") != "gpu":
-            continue
-        if "speedup_vs_jax_at_best" not in (r.get("summary") or {}):
-            continue
+    for p, r in _full_gpu_runs(results):
         if window_kind(r.get("model") or {})[0] != "settled":
             continue
         name = preset_of(r)

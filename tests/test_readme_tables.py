@@ -30,6 +30,35 @@ def test_splice_replaces_only_the_marked_block():
         readme_table.splice("no markers here", "new")
 
 
+def _write_run(
+    folder: Path,
+    stamp: str,
+    card: str,
+    steps: int | None = None,
+    settled: bool | None = None,
+    override=None,
+    summary: dict | None = None,
+):
+    """A minimal GPU throughput JSON at ``folder/throughput_x_<stamp>.json`` (``stamp``
+    'YYYY-MM-DDTHHMM'), as (path, run): windows of ``steps`` (None: set by the target
+    time), ``window_settled`` where given, ``override`` as its lane defaults replaced."""
+    model: dict = {"dt": 2e-5}
+    if steps is not None:
+        model.update(window_steps=steps, window_simulated_s=steps * 2e-5)
+    if settled is not None:
+        model["window_settled"] = settled
+    r = {
+        "kind": "gpu",
+        "environment": {"date": f"{stamp[:13]}:{stamp[13:]}", "nvidia_smi": {"name": card}},
+        "summary": summary or {"speedup_vs_jax_at_best": 1.0, "warp_best": {"n": 1}},
+        "model": model,
+        **({"lane_defaults_override": override} if override else {}),
+    }
+    path = folder / f"throughput_x_{stamp}.json"
+    path.write_text(json.dumps(r))
+    return path, r
+
+
 def test_a_settled_run_is_the_cards_table_run(tmp_path):
     """Of one card's runs, one timed over settled windows is shown before a newer one
     timed over shorter windows or none, the package's own kernel before a run with its
@@ -37,24 +66,8 @@ def test_a_settled_run_is_the_cards_table_run(tmp_path):
     from benchmarks import readme_table
 
     def run(hhmm, steps=None, settled=None, override=None):
-        model = {"dt": 2e-5}
-        if steps is not None:
-            model.update(window_steps=steps, window_simulated_s=steps * 2e-5)
-        if settled is not None:
-            model["window_settled"] = settled
-        r = {
-            "kind": "gpu",
-            "environment": {
-                "date": f"2026-12-16T{hhmm[:2]}:{hhmm[2:]}",
-                "nvidia_smi": {"name": "NVIDIA H100 80GB HBM3"},
-            },
-            "summary": {"speedup_vs_jax_at_best": 1.0, "warp_best": {"n": 1}},
-            "model": model,
-            **({"lane_defaults_override": override} if override else {}),
-        }
-        path = tmp_path / f"throughput_a_2026-12-16T{hhmm}.json"
-        path.write_text(json.dumps(r))
-        return path, r
+        card = "NVIDIA H100 80GB HBM3"
+        return _write_run(tmp_path, f"2026-12-16T{hhmm}", card, steps, settled, override)
 
     def picked():
         (p,) = readme_table.latest_gpu_per_card(tmp_path)
@@ -82,24 +95,8 @@ def test_a_preset_run_gets_its_own_block(tmp_path):
     from warp_scsg.simulate import LAYOUT_PRESETS
 
     def run(hhmm, override, steps=5090):
-        r = {
-            "kind": "gpu",
-            "environment": {
-                "date": f"2026-12-17T{hhmm[:2]}:{hhmm[2:]}",
-                "nvidia_smi": {"name": "NVIDIA H200"},
-            },
-            "summary": {"speedup_vs_jax_at_best": 9.0, "warp_best": {"n": 1}},
-            "model": {
-                "dt": 2e-5,
-                "window_steps": steps,
-                "window_simulated_s": steps * 2e-5,
-                "window_settled": steps >= 5090,
-            },
-            **({"lane_defaults_override": override} if override is not None else {}),
-        }
-        path = tmp_path / f"throughput_h200_2026-12-17T{hhmm}.json"
-        path.write_text(json.dumps(r))
-        return path, r
+        stamp = f"2026-12-17T{hhmm}"
+        return _write_run(tmp_path, stamp, "NVIDIA H200", steps, steps >= 5090, override)
 
     preset = dict(LAYOUT_PRESETS["throughput"])
     run("0900", None)
@@ -123,22 +120,15 @@ def test_a_preset_run_that_is_the_cards_table_run_is_shown_once(tmp_path):
     windows rank first), headed with its preset, and not repeated as a preset block."""
     from warp_scsg.simulate import LAYOUT_PRESETS
 
-    r = {
-        "kind": "gpu",
-        "environment": {"date": "2026-12-17T12:31", "nvidia_smi": {"name": "NVIDIA H100"}},
-        "summary": {
-            "speedup_vs_jax_at_best": 11.0,
-            "speedup_vs_jax_by_n": {"100": 7.0, "1000000": 11.0},
-            "warp_best": {"n": 300000},
-        },
-        "model": {"dt": 2e-5, "window_steps": 5090, "window_simulated_s": 0.1018},
-        "lane_defaults_override": dict(LAYOUT_PRESETS["throughput"]),
+    summary = {
+        "speedup_vs_jax_at_best": 11.0,
+        "speedup_vs_jax_by_n": {"100": 7.0, "1000000": 11.0},
+        "warp_best": {"n": 300000},
     }
-    (tmp_path / "throughput_h100_2026-12-17T1231.json").write_text(json.dumps(r))
-    old = {**r, "environment": {**r["environment"], "date": "2026-12-13T08:09"}}
-    old.pop("lane_defaults_override")
-    old["model"] = {"dt": 2e-5}  # target-time windows only
-    (tmp_path / "throughput_h100_2026-12-13T0809.json").write_text(json.dumps(old))
+    preset = dict(LAYOUT_PRESETS["throughput"])
+    _write_run(tmp_path, "2026-12-17T1231", "NVIDIA H100", 5090, None, preset, summary)
+    # older, the package's kernel, target-time windows only
+    _write_run(tmp_path, "2026-12-13T0809", "NVIDIA H100", summary=summary)
     text = readme_table.render_all(tmp_path)
     assert text.count("Targets of issue 7 on NVIDIA H100") == 1
     assert "Targets of issue 7 on NVIDIA H100 with the `throughput` preset" in text
