@@ -91,12 +91,13 @@ _KNOBS = (
 #: the N of the JAX ratio columns
 RATIO_SIZES = (10_000, 100_000, 1_000_000)
 
-#: The shipped model (the contact law with backlash, supports member by member and 14
-#: TVMS harmonics) was first timed on a GPU at this moment. Files timed before it ran
-#: the linear-law, 3-harmonic model: docs/performance.md keeps their rates, the table
-#: shows the shipped model only. A window study counts only where it ran the shipped
-#: parameter file (``"params": "shipped"``).
-SHIPPED_MODEL_SINCE = "2026-12-23T00:00:00+00:00"
+#: The shipped kernels (the contact law with backlash, supports member by member, the
+#: rings' ovality, 14 TVMS harmonics, the trimmed statistics tile of "throughput") were
+#: first timed on a GPU at this moment. Files timed before it ran older kernels:
+#: docs/performance.md keeps their rates, the table shows the shipped ones only. A
+#: window study counts only where it ran the shipped parameter file (``"params":
+#: "shipped"``).
+SHIPPED_MODEL_SINCE = "2026-12-23T16:00:00+00:00"
 #: periods of the slowest mesh a settled window covers (benchmarks.throughput)
 SETTLED_CYCLES = 3
 

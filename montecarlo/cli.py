@@ -343,7 +343,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
         "--layout",
         choices=tuple(LAYOUT_PRESETS),
         help="GPU kernel layout (default: the study's simulation.layout): 'throughput' "
-        "compiles for minutes, not seconds, and is not the faster one on the shipped "
+        "compiles for minutes, not seconds, and runs about 22 %% faster on the shipped "
         "model (docs/gpu.md)",
     )
     p.add_argument(

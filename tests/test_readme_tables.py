@@ -31,15 +31,17 @@ def test_the_committed_results_give_both_layouts_of_the_shipped_model() -> None:
         ROOT / "benchmarks" / "results", readme_table.SHIPPED_MODEL_SINCE
     )
     assert [(r.card.split()[0], r.layout) for r in rows] == [
-        ("H200", "default"),
-        ("H200", "throughput"),
+        ("H100", "default"),
+        ("H100", "throughput"),
     ]
     assert all(r.steps >= readme_table.settled_steps(2e-5) for r in rows)
-    # every file, the earlier model's included: both layouts on both cards
+    # every file, the earlier kernels' included: both layouts on both cards
     every = readme_table.table_rows(ROOT / "benchmarks" / "results")
     assert {(r.card.split()[0], r.layout) for r in every} >= {
         ("H100", "default"),
         ("H100", "throughput"),
+        ("H200", "default"),
+        ("H200", "throughput"),
     }
 
 

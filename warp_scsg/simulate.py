@@ -57,17 +57,16 @@ __all__ = [
 #:
 #: - "default": NVRTC compiles it in 17 s on a 2-core CPU
 #:   (benchmarks/results/compile_nvrtc_cpu_2026-12-16.json), which keeps a cold
-#:   10,000-instance study inside a minute; on the shipped model 2.57e8
-#:   instance-steps/s on an H200 (fp32, N = 1e6, 5090-step windows, statistics from
-#:   mid-run: window_nvidia-h200_2026-12-23T1446.json);
+#:   10,000-instance study inside a minute; on the shipped model 2.50e8
+#:   instance-steps/s on an H100 (fp32, N = 1e6, 5090-step windows, statistics from
+#:   mid-run: window_nvidia-h100-80gb-hbm3_2026-12-23T1633.json);
 #: - "throughput": the statistics in a shared tile, native exchange stores, and the
 #:   excitation cached once a step and spread over the lanes, for ~130 s of NVRTC on a
 #:   2-core CPU (148-300 s on the GPU hosts). On the linear-law model it ran 4.70e8 on
 #:   an H200 against "default"'s 3.38e8 (throughput_nvidia-h200_2026-12-17T1207.json);
-#:   on the shipped model 2.02e8 (throughput_nvidia-h200_2026-12-23T1438.json), with a
-#:   statistics tile that left room for one block an SM. The tile now holds max, sum
-#:   and sum of squares only (kernels.codegen_lanes.TILE_MESH_STATS), so that two
-#:   blocks fit again; that form is not yet timed on a GPU (docs/performance.md).
+#:   on the shipped model 3.06e8 on the H100 of the "default" figure, in the same
+#:   window study (its statistics tile holds max, sum and sum of squares of each mesh,
+#:   kernels.codegen_lanes.TILE_MESH_STATS, so that two blocks fit an SM).
 LAYOUT_PRESETS: dict[str, dict[str, bool]] = _LAYOUTS
 
 
