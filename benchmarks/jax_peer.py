@@ -342,20 +342,19 @@ class JaxPeer:
             om = p["om_mesh"][stage]
             Om = p["om_ch"][channels]
             e_sin, e_cos, r_sin, r_cos = p["e_sin"], p["e_cos"], p["r_sin"], p["r_cos"]
-            # ring ovality: twice the ring member's channel angle (slot 0), double angle
-            s2 = 2.0 * sT[:, 0] * cT[:, 0]
-            c2 = cT[:, 0] * cT[:, 0] - sT[:, 0] * sT[:, 0]
+            # second rotation order of both members (ring ovality, pitch content)
+            s2 = 2.0 * sT * cT  # (22, 2)
+            c2 = cT * cT - sT * sT
             e = (
                 p["e0"]
                 + jnp.sum(e_sin * s_l[:, :ne] + e_cos * c_l[:, :ne], axis=-1)
                 + jnp.sum(r_sin * sT + r_cos * cT, axis=-1)
-                + p["o_sin"] * s2
-                + p["o_cos"] * c2
+                + jnp.sum(p["o_sin"] * s2 + p["o_cos"] * c2, axis=-1)
             )
             de = (
                 om * jnp.sum(ell[:ne] * (e_sin * c_l[:, :ne] - e_cos * s_l[:, :ne]), axis=-1)
                 + jnp.sum(Om * (r_sin * cT - r_cos * sT), axis=-1)
-                + 2.0 * Om[:, 0] * (p["o_sin"] * c2 - p["o_cos"] * s2)
+                + jnp.sum(2.0 * Om * (p["o_sin"] * c2 - p["o_cos"] * s2), axis=-1)
             )
             d_mesh = delta[:22] + e
             # the contact law with backlash (warp_scsg.reference.mesh_contact_force)

@@ -80,8 +80,6 @@ class KernelSpec:
     u_q: float
     B_inv: tuple[tuple[float, ...], ...]  #: (4, 4)
     mesh_backlash: tuple[float, ...] = ()  #: (22,) normal backlash j_bn [m]
-    #: (22,) the mesh carries its ring's ovality: twice its first member's channel angle
-    mesh_ovality: tuple[bool, ...] = ()
     #: radial clearance of each element, total play [m] (0: a linear support); empty:
     #: no element has one
     el_clearance: tuple[float, ...] = ()
@@ -111,7 +109,7 @@ class KernelSpec:
 
 
 #: fields of :class:`KernelSpec` that leave its digest alone while empty
-_OPTIONAL_EMPTY = ("el_clearance", "mesh_ovality")
+_OPTIONAL_EMPTY = ("el_clearance",)
 
 
 def trig_layout(spec: KernelSpec) -> dict[str, int]:
@@ -300,16 +298,16 @@ def mesh_excitation_lines(spec: KernelSpec, m: int, trig: Callable[[int], str]) 
     sa0, ca0 = trig(base + 2 * ch0), trig(base + 2 * ch0 + 1)
     sa1, ca1 = trig(base + 2 * ch1), trig(base + 2 * ch1 + 1)
     ste = " + ".join(f"es{j} * {tr[2 * j]} + ec{j} * {tr[2 * j + 1]}" for j in range(ne))
-    oval = bool(spec.mesh_ovality) and spec.mesh_ovality[m]
+    # the second rotation order of both members (the rings' ovality, every member's
+    # pitch content): sin and cos of twice each channel angle, by the double angle
     ov, dov = "", ""
-    if oval:
-        # the ring's ovality: sin and cos of twice its channel angle, by the double angle
-        a(f"    os_ = o_sin[{m}, i_o_sin]")
-        a(f"    oc_ = o_cos[{m}, i_o_cos]")
-        a(f"    s2 = REAL(2.0) * {sa0} * {ca0}")
-        a(f"    c2 = {ca0} * {ca0} - {sa0} * {sa0}")
-        ov = " + os_ * s2 + oc_ * c2"
-        dov = f" + REAL(2.0) * omc{ch0} * (os_ * c2 - oc_ * s2)"
+    for j, (ch, sa, ca) in enumerate(((ch0, sa0, ca0), (ch1, sa1, ca1))):
+        a(f"    os{j} = o_sin[{2 * m + j}, i_o_sin]")
+        a(f"    oc{j} = o_cos[{2 * m + j}, i_o_cos]")
+        a(f"    s2{j} = REAL(2.0) * {sa} * {ca}")
+        a(f"    c2{j} = {ca} * {ca} - {sa} * {sa}")
+        ov += f" + os{j} * s2{j} + oc{j} * c2{j}"
+        dov += f" + REAL(2.0) * omc{ch} * (os{j} * c2{j} - oc{j} * s2{j})"
     a(f"    e = e0[{m}, i_e0] + {ste} + rs0 * {sa0} + rc0 * {ca0} + rs1 * {sa1} + rc1 * {ca1}" + ov)
     # d/dt of harmonic l: l oms (es cos - ec sin)
     rate = " + ".join(

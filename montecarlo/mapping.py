@@ -35,6 +35,12 @@ tolerances of gears a and b of a mesh; all values converted from um to m):
 * **Ring ovality** (``[tolerances.ovality]``): each ring's second-order radial
   deviation ``A cos 2(phi - phase)``, ``A`` Rayleigh with ``P(2A <= T)`` at the coverage
   (``T`` the given bound, or the ring's ``F_rT``), the phase uniform.
+* **Pitch content** (``[tolerances.pitch]``): the second rotation order of each
+  member's accumulated pitch deviation, from independent normal single pitch
+  deviations (sd ``f_p / c``, ``f_p`` the member's ``f_pT`` or a given bound, lowered
+  where need be so that their sum stays inside ``F_pT`` at the coverage):
+  amplitude Rayleigh of scale ``sd / (sqrt(2 z) sin(2 pi / z))``, phase uniform, one
+  draw per meshing flank (planets and idlers have two).
 * **Pin position errors** per planet, tangential and radial, from
   ``[tolerances.pin_error]``: normal (sd = T/c), truncated normal (cut at +-T)
   or uniform on [-T, T].
@@ -92,6 +98,8 @@ INPUT_FIELDS: tuple[str, ...] = (
     "bearing_stiffness_scale",
     "ring_ovality_amplitude",
     "ring_ovality_phase",
+    "pitch2_amplitude",
+    "pitch2_phase",
 )
 
 UM = 1e-6  # m per um
@@ -176,6 +184,55 @@ def runout_sigma(F_rT_um: float, coverage: float) -> float:
     """Rayleigh scale [um] so that P(e <= F_rT/2) equals the normal coverage of ``coverage``."""
     p = math.erf(coverage / math.sqrt(2.0))
     return (F_rT_um / 2.0) / math.sqrt(-2.0 * math.log1p(-p))
+
+
+def pitch2_scale(sd_m: float, z: int) -> float:
+    """Rayleigh scale [m] of the second rotation order of an accumulated pitch deviation
+    whose ``z`` single pitch deviations are independent with sd ``sd_m`` [m].
+
+    With ``F_k = f_1 + ... + f_k`` closed over the revolution, the discrete Fourier
+    coefficient of order n is ``G_n / (1 - exp(-2 pi i n / z))`` (``G_n`` that of the
+    single pitches, E|G_n|^2 = z sd^2), so the cosine and sine amplitudes of order n are
+    each normal with variance ``sd^2 / (2 z sin^2(pi n / z))``; n = 2 here.
+    """
+    if z < 3:
+        raise ValueError(f"z must be >= 3 teeth, got {z}")
+    return sd_m / (math.sqrt(2.0 * z) * math.sin(2.0 * math.pi / z))
+
+
+def kuiper_quantile(p: float) -> float:
+    """The p-quantile of the range of a standard Brownian bridge (Kuiper's V, CDF
+    ``1 - 2 sum_k (4 k^2 v^2 - 1) exp(-2 k^2 v^2)``): 2.179 at p = 0.9973."""
+    if not 0.0 < p < 1.0:
+        raise ValueError(f"p must lie in (0, 1), got {p}")
+
+    def cdf(v: float) -> float:
+        return 1.0 - 2.0 * sum(
+            (4.0 * k * k * v * v - 1.0) * math.exp(-2.0 * k * k * v * v) for k in range(1, 60)
+        )
+
+    lo, hi = 0.3, 8.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if cdf(mid) < p else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def single_pitch_sd(f_p_um: float, F_pT_um: float, z: int, coverage: float) -> float:
+    """sd [um] of a member's independent single pitch deviations: ``f_p / coverage``
+    (each pitch inside its tolerance at the coverage), lowered where need be so that the
+    accumulated pitch deviation they sum to stays inside the total cumulative pitch
+    tolerance ``F_pT`` at the same coverage. Its range over a revolution is that of a
+    random walk closed on itself; the range of a Brownian bridge, ``sd sqrt(z) V``
+    (:func:`kuiper_quantile`), bounds the discrete one from above, so a drawn gear meets
+    both tolerances at least at the coverage."""
+    p = math.erf(coverage / math.sqrt(2.0))
+    return min(f_p_um / coverage, F_pT_um / (kuiper_quantile(p) * math.sqrt(z)))
+
+
+def meshes_of(g: int) -> tuple[int, ...]:
+    """The meshes member ``g`` takes part in, in mesh order."""
+    return tuple(m for m, pair in enumerate(MESH_MEMBERS) if g in pair)
 
 
 def thickness_tolerances(
@@ -325,6 +382,8 @@ class MappingPlan:
                 out[blk.target] = vals
             elif blk.kind in ("per_member", "per_ring"):
                 out[blk.target] = vals
+            elif blk.kind == "per_member_flank":
+                out[blk.target] = vals.reshape(b, len(MEMBER_NAMES), 2)
             elif blk.kind == "per_planet":
                 out[blk.target] = vals.reshape(b, 2, 4)
             elif blk.kind == "thickness":
@@ -504,6 +563,30 @@ def build_plan(study: Study, params: Any) -> MappingPlan:
                 ph_items.append((f"ovality_phase[r{st + 3}]", grp, Distribution.make("phase")))
             add("per_ring", "ring_ovality_amplitude", amp_items)
             add("per_ring", "ring_ovality_phase", ph_items)
+        pc = tol_spec.pitch
+        if pc is not None:
+            geo = gear_geometry(params)
+            amp_items = []
+            ph_items = []
+            zero = Distribution.make("fixed", value=0.0)
+            for g, name in enumerate(MEMBER_NAMES):
+                fp = tols[g].f_pT if pc.single_pitch_um is None else pc.single_pitch_um
+                sd = single_pitch_sd(fp, tols[g].F_pT, geo[g].z, c)
+                scale = pitch2_scale(sd * UM, geo[g].z)
+                grp = _member_group("pitch", g)
+                # a planet or an idler meshes its two partners with opposite flanks
+                # (warp_scsg.excitation.pitch_flank): flank 1 is its second mesh's
+                for side in range(2):
+                    if side == 1 and len(meshes_of(g)) != 2:
+                        amp_items.append((f"pitch2[{name},{side}]", grp, zero))
+                        ph_items.append((f"pitch2_phase[{name},{side}]", grp, zero))
+                        continue
+                    amp = Distribution.make("rayleigh", sd=scale)
+                    amp_items.append((f"pitch2[{name},{side}]", grp, amp))
+                    ph = Distribution.make("phase")
+                    ph_items.append((f"pitch2_phase[{name},{side}]", grp, ph))
+            add("per_member_flank", "pitch2_amplitude", amp_items)
+            add("per_member_flank", "pitch2_phase", ph_items)
         pe = tol_spec.pin_error
         if pe is not None:
             for target, tols_um, label in (

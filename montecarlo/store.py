@@ -202,6 +202,7 @@ _DIM_NAMES: dict[tuple[int, ...], tuple[str, ...]] = {
     (2, 4): ("stage", "planet"),
     (len(MESH_NAMES),): ("mesh",),
     (len(MEMBER_NAMES),): ("member",),
+    (len(MEMBER_NAMES), 2): ("member", "flank"),
 }
 
 
@@ -223,6 +224,7 @@ def _label_coords(sizes: Mapping[Any, int]) -> dict[str, Any]:
         "member": np.array(MEMBER_NAMES),
         "stage": np.array([3, 4], dtype=np.int32),
         "planet": np.array([1, 2, 3, 4], dtype=np.int32),
+        "flank": np.array([0, 1], dtype=np.int32),
         "harmonic": np.arange(1, int(sizes.get("harmonic", 0)) + 1, dtype=np.int32),
     }
 

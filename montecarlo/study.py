@@ -43,6 +43,7 @@ __all__ = [
     "PinErrorSpec",
     "ToothThicknessSpec",
     "OvalitySpec",
+    "PitchSpec",
     "ToleranceSpec",
     "VarySpec",
     "StatisticsSpec",
@@ -409,6 +410,24 @@ class OvalitySpec:
 
 
 @dataclass(frozen=True)
+class PitchSpec:
+    """Tooth-to-tooth pitch content of every member, its second rotation order
+    (docs/tolerances.md 2.1c).
+
+    ``single_pitch_um``: bound f_p [um] of each tooth's single pitch deviation, or None:
+    each member's ISO 1328-1 single pitch tolerance f_pT at its grade (follows a swept
+    grade). Each pitch deviates independently, normal with sd = f_p / coverage, lowered
+    where need be so that the accumulated pitch deviation stays inside the grade's total
+    cumulative pitch tolerance F_pT at the coverage (``mapping.single_pitch_sd``); its
+    second rotation order then has a Rayleigh amplitude of scale ``sd / (sqrt(2 z)
+    sin(2 pi / z))`` and a uniform phase, one draw per flank that meshes
+    (``mapping.pitch2_scale``).
+    """
+
+    single_pitch_um: float | None = None
+
+
+@dataclass(frozen=True)
 class ToleranceSpec:
     """ISO 1328-1 grades per member and how their deviations are drawn.
 
@@ -435,6 +454,7 @@ class ToleranceSpec:
     pin_error: PinErrorSpec | None = None
     tooth_thickness: ToothThicknessSpec | None = None
     ovality: OvalitySpec | None = None
+    pitch: PitchSpec | None = None
 
     def grade_of(self, member: str) -> int:
         """Grade of a member by name."""
@@ -636,6 +656,10 @@ class Study:
                 lines += ["", "[tolerances.ovality]"]
                 if t.ovality.tolerance_um is not None:
                     lines.append(f"tolerance_um = {_toml_list(t.ovality.tolerance_um)}")
+            if t.pitch is not None:
+                lines += ["", "[tolerances.pitch]"]
+                if t.pitch.single_pitch_um is not None:
+                    lines.append(f"single_pitch_um = {t.pitch.single_pitch_um!r}")
         for v in self.vary:
             lines += ["", f"[vary.{v.quantity}]", f"distribution = {_toml_str(v.dist.kind)}"]
             lines += [f"{n} = {x!r}" for n, x in v.dist.params]
@@ -718,8 +742,10 @@ _TOL_KEYS = (
     "pin_error",
     "tooth_thickness",
     "ovality",
+    "pitch",
 )
 _OVALITY_KEYS = ("tolerance_um",)
+_PITCH_KEYS = ("single_pitch_um",)
 _PIN_KEYS = ("tangential_um", "radial_um", "distribution")
 _THICKNESS_KEYS = ("tolerance_um", "distribution")
 _STAT_KEYS = ("limits", "target_exceedance")
@@ -870,6 +896,16 @@ def _parse_tolerances(data: Any) -> ToleranceSpec:
         ovality = OvalitySpec(
             tolerance_um=_per_stage(ot, "tolerance_um", 0.0) if ot.has("tolerance_um") else None
         )
+    pitch = None
+    pc = t.table("pitch", _PITCH_KEYS)
+    if pc is not None:
+        pitch = PitchSpec(
+            single_pitch_um=(
+                pc.number("single_pitch_um", lo=0.0, hi=1000.0, lo_open=True, unit="um")
+                if pc.has("single_pitch_um")
+                else None
+            )
+        )
     return ToleranceSpec(
         grades=tuple(grades[m] for m in MEMBER_NAMES),
         grade=default,
@@ -881,6 +917,7 @@ def _parse_tolerances(data: Any) -> ToleranceSpec:
         pin_error=pin,
         tooth_thickness=thickness,
         ovality=ovality,
+        pitch=pitch,
     )
 
 

@@ -145,12 +145,15 @@ def test_ring_ovality_pairs_the_planets_and_no_floating_member_evens_it(params):
         for t in (0.0, 0.013, 0.21):
             ch = get_model(params).meshes[ring[0]].channels[0]
             th = 2 * math.pi * prep.channel_freq[0, ch] * t
-            e = prep.o_sin[0, ring] * math.sin(2 * th) + prep.o_cos[0, ring] * math.cos(2 * th)
+            e = prep.o_sin[0, ring, 0] * math.sin(2 * th) + prep.o_cos[0, ring, 0] * math.cos(
+                2 * th
+            )
             assert e[0] == pytest.approx(e[2], abs=1e-15) and e[1] == pytest.approx(-e[0])
             assert e[3] == pytest.approx(-e[0], abs=1e-15)
-        amp = np.hypot(prep.o_sin[0, ring], prep.o_cos[0, ring])
+        amp = np.hypot(prep.o_sin[0, ring, 0], prep.o_cos[0, ring, 0])
         np.testing.assert_allclose(amp, A * a_eff, rtol=1e-12)
         assert np.all(prep.o_sin[0, :10] == 0) and np.all(prep.o_sin[0, 14:18] == 0)
+        assert np.all(prep.o_sin[0, :, 1] == 0) and np.all(prep.o_cos[0, :, 1] == 0)
     eps = A * a_eff
     for p in (params, floating_sun_params(params)):
         model = get_model(p)
@@ -191,3 +194,116 @@ def test_the_ovality_table(params):
     assert again.tolerances.ovality == st.tolerances.ovality
     with pytest.raises(StudyError, match="tolerances.ovality"):
         loads_study(STUDY.format(table="") + "\n[tolerances.ovality]\nbound = 3\n")
+
+
+# ------------------------------------------------------------- pitch content (2.1c)
+
+
+def test_the_second_order_pitch_scale_against_a_drawn_tooth_sequence():
+    """pitch2_scale is the sd of the order-2 cosine amplitude of an accumulated pitch
+    deviation whose z pitches deviate independently (closed over the revolution):
+    against 200,000 drawn sequences of z = 32 teeth, within 1.5 %; by hand, sd = 1 gives
+    1 / (sqrt 64 sin(pi / 16)) = 0.6407."""
+    assert mapping.pitch2_scale(1.0, 32) == pytest.approx(0.6407, abs=5e-5)
+    rng = np.random.default_rng(0)
+    f = rng.normal(0.0, 1.0, (200_000, 32))
+    f -= f.mean(axis=1, keepdims=True)  # the pitches of a revolution sum to 360 degrees
+    c2 = np.fft.fft(np.cumsum(f, axis=1), axis=1)[:, 2]
+    for part in (c2.real, c2.imag):
+        assert (2 / 32 * part).std() == pytest.approx(mapping.pitch2_scale(1.0, 32), rel=0.015)
+    with pytest.raises(ValueError, match="z"):
+        mapping.pitch2_scale(1.0, 2)
+
+
+@pytest.mark.parametrize("z, f_pT, F_pT", [(18, 11.0, 33.0), (32, 11.0, 36.0), (82, 17.0, 62.0)])
+def test_drawn_pitch_sequences_meet_both_iso_tolerances_at_the_coverage(z, f_pT, F_pT):
+    """Sequences of z independent pitches with sd single_pitch_sd (closed over the
+    revolution) keep every single pitch inside f_pT and the accumulated range inside
+    F_pT in at least 99.73 % of gears (coverage 3), for the stage-3 sun and planet at
+    grade 6 and ring 3 at grade 7."""
+    sd = mapping.single_pitch_sd(f_pT, F_pT, z, 3.0)
+    rng = np.random.default_rng(z)
+    f = rng.normal(0.0, sd, (100_000, z))
+    f -= f.mean(axis=1, keepdims=True)
+    F = np.concatenate([np.zeros((f.shape[0], 1)), np.cumsum(f, axis=1)], axis=1)
+    assert np.mean(F.max(axis=1) - F.min(axis=1) <= F_pT) >= 0.9973
+    assert np.mean(np.abs(f) <= f_pT) >= 0.9973
+
+
+def test_the_pitch_draws_by_hand(params):
+    """Grade 6, coverage 3. A stage-3 planet (z = 32, f_pT = 11 um, F_pT = 36 um): f_pT / 3
+    = 3.667 um a pitch would sum to an accumulated deviation beyond F_pT in far more than
+    0.27 % of gears, so the sd is F_pT / (2.179 sqrt 32) = 2.920 um, and the order-2
+    amplitude is Rayleigh of scale 2.920 / (sqrt 64 sin(pi / 16)) = 1.871 um (rms 2.646
+    um) on each of its two flanks, independent. The sun (z = 18, F_pT 33 um): sd 3.569
+    um, scale 1.739 um, one flank; G2 (an idler, z = 39, F_pT 40 um): 2.075 um on two;
+    G1 one."""
+    assert mapping.kuiper_quantile(math.erf(3 / math.sqrt(2))) == pytest.approx(2.1792, abs=1e-4)
+    assert mapping.single_pitch_sd(11.0, 36.0, 32, 3.0) == pytest.approx(2.920, abs=5e-4)
+    assert mapping.single_pitch_sd(11.0, 1000.0, 32, 3.0) == pytest.approx(11.0 / 3)
+    st = loads_study(STUDY.format(table='distribution = "normal"') + "\n[tolerances.pitch]\n")
+    plan = mapping.build_plan(st, params)
+    assert {"pitch_planets3", "pitch_s3", "pitch_r3", "pitch_parallel"} <= set(plan.groups)
+    n = 40_000
+    U = np.random.default_rng(11).random((n, plan.n_factors))
+    P = plan.transform(U, np.full(n, 3.0), None)["pitch2_amplitude"] / UM  # (n, 20, 2)
+    names = list(mapping.MEMBER_NAMES)
+    rms = np.sqrt((P**2).mean(axis=0))
+    p31, s3, g1, g2 = (names.index(k) for k in ("p3_1", "s3", "G1", "G2"))
+    assert rms[p31, 0] == pytest.approx(math.sqrt(2) * 1.871, rel=0.02)
+    assert rms[p31, 1] == pytest.approx(math.sqrt(2) * 1.871, rel=0.02)
+    assert abs(np.corrcoef(P[:, p31, 0], P[:, p31, 1])[0, 1]) < 0.02
+    assert rms[s3, 0] == pytest.approx(math.sqrt(2) * 1.739, rel=0.02) and rms[s3, 1] == 0
+    assert rms[g2, 1] == pytest.approx(math.sqrt(2) * 2.075, rel=0.02)
+    assert rms[g1, 1] == 0.0 and rms[g1, 0] > 0.0
+    # a given bound replaces f_pT: 6 um a pitch on the planet, sd 2 um (below the F_pT
+    # cap), scale 2 / (8 sin(pi / 16)) = 1.281 um
+    fixed = mapping.build_plan(
+        loads_study(
+            STUDY.format(table='distribution = "normal"')
+            + "\n[tolerances.pitch]\nsingle_pitch_um = 6.0\n"
+        ),
+        params,
+    )
+    Pf = fixed.transform(U[:, : fixed.n_factors], np.full(n, 3.0), None)["pitch2_amplitude"]
+    assert np.sqrt((Pf[:, p31, 0] ** 2).mean()) / UM == pytest.approx(
+        math.sqrt(2) * 1.281, rel=0.02
+    )
+    again = loads_study(st.to_toml())
+    assert again.tolerances.pitch == st.tolerances.pitch
+    with pytest.raises(StudyError, match="tolerances.pitch"):
+        loads_study(STUDY.format(table="") + "\n[tolerances.pitch]\nf_p = 3\n")
+    with pytest.raises(StudyError, match="single_pitch_um"):
+        loads_study(STUDY.format(table="") + "\n[tolerances.pitch]\nsingle_pitch_um = -1\n")
+
+
+def test_sun_pitch_content_pairs_the_planets_as_ring_ovality_does(params):
+    """The sun's second-order pitch content P meets its four planets a quarter turn apart,
+    so at any instant the four sun meshes see P cos(alpha) times c, -c, c, -c: the pattern
+    of the rings' ovality, whose pairs of planets carry 1 +- x with no floating member
+    to even it (test above). A planet's content enters its sun mesh and ring mesh on two
+    flanks, each with its own amplitude."""
+    from warp_scsg.excitation import prepare
+
+    model = get_model(params)
+    names = list(mapping.MEMBER_NAMES)
+    d = warp_scsg.InstanceInputs.error_free(params, 1).to_dict()
+    P = 3e-6
+    d["pitch2_amplitude"][0, names.index("s3"), 0] = P
+    d["pitch2_phase"][0, names.index("s3"), 0] = 0.7
+    p1 = names.index("p3_1")
+    d["pitch2_amplitude"][0, p1] = [1e-6, 2e-6]
+    prep = prepare(model, warp_scsg.InstanceInputs.from_dict(d))
+    sun = [MESH_NAMES.index(f"s3-p{n + 1}") for n in range(4)]
+    ca = math.cos(math.radians(params.planetary.pressure_angle_deg))
+    for t in (0.0, 0.011, 0.3):
+        th = 2 * math.pi * prep.channel_freq[0, model.meshes[sun[0]].channels[0]] * t
+        e = prep.o_sin[0, sun, 0] * math.sin(2 * th) + prep.o_cos[0, sun, 0] * math.cos(2 * th)
+        np.testing.assert_allclose(e, e[0] * np.array([1, -1, 1, -1]), atol=1e-18)
+    np.testing.assert_allclose(np.hypot(prep.o_sin[0, sun, 0], prep.o_cos[0, sun, 0]), P * ca)
+    s31, r31 = MESH_NAMES.index("s3-p1"), MESH_NAMES.index("r3-p1")
+    assert np.hypot(prep.o_sin[0, s31, 1], prep.o_cos[0, s31, 1]) == pytest.approx(1e-6 * ca)
+    assert np.hypot(prep.o_sin[0, r31, 1], prep.o_cos[0, r31, 1]) == pytest.approx(2e-6 * ca)
+    others = np.ones(22, bool)
+    others[sun + [r31]] = False
+    assert np.all(prep.o_sin[0, others, 0] == 0.0)

@@ -42,6 +42,7 @@ __all__ = [
     "STATE_CURRENT",
     "W_DOFS",
     "Prepared",
+    "pitch_flank",
     "prepare",
     "OperatingPointError",
 ]
@@ -61,6 +62,15 @@ class OperatingPointError(ValueError):
     """The requested load cannot be carried (for example beyond motor pull-out)."""
 
 
+def pitch_flank(model: Model, mesh: int, slot: int) -> int:
+    """Which flank of member ``model.meshes[mesh].members[slot]`` carries that mesh: 0,
+    or 1 in the second mesh of a member that meshes exactly two partners (a planet, an
+    idler), which drives one and is driven by the other, so with opposite flanks."""
+    g = model.meshes[mesh].members[slot]
+    own = [mi for mi, m in enumerate(model.meshes) if g in m.members]
+    return 1 if len(own) == 2 and own[1] == mesh else 0
+
+
 @dataclass(frozen=True)
 class Prepared:
     """Every per-instance array the integrators read (leading axis n). SI units."""
@@ -76,8 +86,9 @@ class Prepared:
     e_cos: np.ndarray  #: (n, 22, H) [m]
     r_sin: np.ndarray  #: (n, 22, 2) [m]
     r_cos: np.ndarray  #: (n, 22, 2) [m]
-    #: (n, 22) [m] ring ovality: coefficients of sin / cos of twice the ring member's
-    #: rotation channel angle (zero except the 8 ring meshes)
+    #: (n, 22, 2) [m] second rotation order of each mesh's two members: coefficients of
+    #: sin / cos of twice each member's rotation channel angle, from the rings' ovality
+    #: (slot 0 of the 8 ring meshes) and every member's second-order pitch content
     o_sin: np.ndarray
     o_cos: np.ndarray
     pin_offset: np.ndarray  #: (n, 2, 4, 2) [m] offsets of the planet-bearing elements
@@ -174,8 +185,8 @@ def prepare(model: Model, inputs: InstanceInputs, start: str = "equilibrium") ->
     oph = f("ring_ovality_phase")
     alpha = math.radians(p.planetary.pressure_angle_deg)
     a_eff = math.sqrt(math.sin(alpha) ** 2 + 0.25 * math.cos(alpha) ** 2)
-    o_sin = np.zeros((n, N_MESH))
-    o_cos = np.zeros((n, N_MESH))
+    o_sin = np.zeros((n, N_MESH, 2))
+    o_cos = np.zeros((n, N_MESH, 2))
     for mi, m in enumerate(model.meshes):
         g = m.members[0]
         if g not in RING_MEMBERS:
@@ -183,8 +194,28 @@ def prepare(model: Model, inputs: InstanceInputs, start: str = "equilibrium") ->
         st = RING_MEMBERS.index(g)
         s = m.runout_sign[0]
         arg = 2.0 * (oph[:, st] - m.runout_beta[0])
-        o_sin[:, mi] = -s * a_eff * A[:, st] * np.cos(arg)
-        o_cos[:, mi] = s * a_eff * A[:, st] * np.sin(arg)
+        o_sin[:, mi, 0] = -s * a_eff * A[:, st] * np.cos(arg)
+        o_cos[:, mi, 0] = s * a_eff * A[:, st] * np.sin(arg)
+
+    # --- second-order pitch content: F_p = P cos(2 psi + chi) at the member's angle psi
+    # (member frame), along its pitch circle, so along the line of action P cos(alpha);
+    # the tooth in mesh sits at psi = beta - sigma Theta, so the mesh sees
+    # s cos(alpha) P cos(2 sigma Theta - 2 beta - chi); a planet or an idler meshes its
+    # two partners with opposite flanks, each with its own draw (docs/tolerances.md 2.1c)
+    P = f("pitch2_amplitude")  # (n, N_MEMBER, 2)
+    chi = f("pitch2_phase")
+    cos_par = math.cos(math.radians(p.parallel.pressure_angle_deg))
+    cos_pl = math.cos(math.radians(p.planetary.pressure_angle_deg))
+    for mi, m in enumerate(model.meshes):
+        ca = cos_par if m.stage < 2 else cos_pl
+        for j in range(2):
+            g = m.members[j]
+            sigma = -1.0 if g in RING_MEMBERS else 1.0
+            fl = pitch_flank(model, mi, j)
+            arg = 2.0 * m.runout_beta[j] + chi[:, g, fl]
+            amp = m.runout_sign[j] * ca * P[:, g, fl]
+            o_sin[:, mi, j] += sigma * amp * np.sin(arg)
+            o_cos[:, mi, j] += amp * np.cos(arg)
 
     pin = np.stack([f("pin_error_radial"), f("pin_error_tangential")], axis=-1)  # (n,2,4,2)
     nominal_force = drum_mean[:, None] * np.array([m.nominal_force for m in model.meshes])[None, :]

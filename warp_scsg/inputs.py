@@ -40,10 +40,13 @@ _FIELDS: dict[str, tuple[tuple[int, ...], str, float, float]] = {
     "bearing_stiffness_scale": ((), "-", 0.05, 20.0),
     "ring_ovality_amplitude": ((2,), "m", 0.0, 1e-3),
     "ring_ovality_phase": ((2,), "rad", -1e3, 1e3),
+    "pitch2_amplitude": ((N_MEMBER, 2), "m", 0.0, 1e-3),
+    "pitch2_phase": ((N_MEMBER, 2), "rad", -1e3, 1e3),
 }
 
-#: fields an older caller or store may lack: they default to zero (no ovality)
-_OPTIONAL = ("ring_ovality_amplitude", "ring_ovality_phase")
+#: fields an older caller or store may lack: they default to zero (no ovality, no
+#: second-order pitch content)
+_OPTIONAL = ("ring_ovality_amplitude", "ring_ovality_phase", "pitch2_amplitude", "pitch2_phase")
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,15 @@ class InstanceInputs:
     #: ring's radius is r + A cos 2(phi - phase)); (n, 2) [rad] its phase
     ring_ovality_amplitude: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((1, 2)))
     ring_ovality_phase: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((1, 2)))
+    #: (n, N_MEMBER, 2) [m]: amplitude P of the second rotation order of each member's
+    #: accumulated pitch deviation along its pitch circle, F_p(phi) = P cos(2 phi +
+    #: phase), per flank (flank 0 in a member's first mesh, flank 1 in the second mesh
+    #: of a planet or an idler, which mesh with opposite flanks; docs/tolerances.md
+    #: 2.1c); (n, N_MEMBER, 2) [rad] its phase
+    pitch2_amplitude: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros((1, N_MEMBER, 2))
+    )
+    pitch2_phase: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((1, N_MEMBER, 2)))
 
     def __post_init__(self) -> None:
         n = 1
@@ -210,4 +222,6 @@ class InstanceInputs:
             bearing_stiffness_scale=one,
             ring_ovality_amplitude=np.zeros((n, 2)),
             ring_ovality_phase=np.zeros((n, 2)),
+            pitch2_amplitude=np.zeros((n, N_MEMBER, 2)),
+            pitch2_phase=np.zeros((n, N_MEMBER, 2)),
         )

@@ -150,14 +150,13 @@ class ReferenceSystem:
         big_theta = 2 * math.pi * np.mod(pr.channel_freq * t, 1.0)  # (n, 11)
         Th = big_theta[:, self.channels]  # (n, 22, 2)
         Om = 2 * math.pi * pr.channel_freq[:, self.channels]
-        # ring ovality: twice the angle of the ring member's channel (slot 0)
-        s2, c2 = np.sin(2.0 * Th[..., 0]), np.cos(2.0 * Th[..., 0])
+        # the second rotation order of both members (ring ovality, pitch content)
+        s2, c2 = np.sin(2.0 * Th), np.cos(2.0 * Th)
         e = (
             pr.e0
             + (pr.e_sin * s_l[..., :ne] + pr.e_cos * c_l[..., :ne]).sum(-1)
             + (pr.r_sin * np.sin(Th) + pr.r_cos * np.cos(Th)).sum(-1)
-            + pr.o_sin * s2
-            + pr.o_cos * c2
+            + (pr.o_sin * s2 + pr.o_cos * c2).sum(-1)
         )
         de = (
             (
@@ -166,7 +165,7 @@ class ReferenceSystem:
                 * (pr.e_sin * c_l[..., :ne] - pr.e_cos * s_l[..., :ne])
             ).sum(-1)
             + (Om * (pr.r_sin * np.cos(Th) - pr.r_cos * np.sin(Th))).sum(-1)
-            + 2.0 * Om[..., 0] * (pr.o_sin * c2 - pr.o_cos * s2)
+            + (2.0 * Om * (pr.o_sin * c2 - pr.o_cos * s2)).sum(-1)
         )
         delta[:, self.mesh_el] += e
         ddelta[:, self.mesh_el] += de

@@ -27,6 +27,7 @@ _DIMS = {
     (2, 4): ("stage", "planet"),
     (22,): ("mesh",),
     (20,): ("member",),
+    (20, 2): ("member", "flank"),
 }
 
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .assembly import Model, build_model, dof
-from .excitation import N_STATE, RING_MEMBERS, W_DOFS, Prepared, prepare
+from .excitation import N_STATE, W_DOFS, Prepared, prepare
 from .inputs import InstanceInputs
 from .kernels.codegen_lanes import LAYOUTS as _LAYOUTS
 from .modal import StepTooLargeError, max_stable_dt
@@ -266,7 +266,6 @@ def kernel_spec(model: Model) -> KernelSpec:
         mesh_kcos=tuple(tuple(float(x) for x in m.k_cos) for m in model.meshes),
         mesh_channels=tuple(tuple(int(c) for c in m.channels) for m in model.meshes),
         mesh_backlash=tuple(float(m.backlash) for m in model.meshes),
-        mesh_ovality=tuple(m.members[0] in RING_MEMBERS for m in model.meshes),
         # only where a bearing has a clearance: a linear model keeps its kernel key
         el_clearance=(
             tuple(float(e.clearance) for e in model.elements)
@@ -304,8 +303,8 @@ def kernel_inputs(prep: Prepared) -> dict[str, np.ndarray]:
         "e_cos": prep.e_cos.reshape(n, -1).T,
         "r_sin": prep.r_sin.reshape(n, -1).T,
         "r_cos": prep.r_cos.reshape(n, -1).T,
-        "o_sin": prep.o_sin.T,
-        "o_cos": prep.o_cos.T,
+        "o_sin": prep.o_sin.reshape(n, -1).T,
+        "o_cos": prep.o_cos.reshape(n, -1).T,
         "pin": prep.pin_offset.reshape(n, -1).T,
         "bearing_scale": prep.bearing_scale[None, :],
         "vscale": prep.voltage_scale[None, :],

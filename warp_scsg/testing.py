@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .assembly import N_MEMBER
 from .inputs import InstanceInputs
 from .params import GearboxParams
 
@@ -23,7 +24,8 @@ def varied_inputs(
     radial; shape (n, 2, 4)) N(0, 10 um) [m]; mesh stiffness scales (n, 22) U(0.9, 1.1);
     (``bearing_scatter``) bearing stiffness scales U(0.8, 1.2); and, drawn last so that
     the draws before it stay those of a generator without it, ring ovality amplitudes
-    U(0, 5 um) [m] and phases U(0, 2 pi) (n, 2). The rest nominal."""
+    U(0, 5 um) [m] and phases U(0, 2 pi) (n, 2), then second-order pitch content
+    amplitudes U(0, 1 um) [m] and phases U(0, 2 pi) (n, 20, 2). The rest nominal."""
     if n < 1:
         raise ValueError(f"n must be >= 1 instance, got {n}")
     rng = np.random.default_rng(seed)
@@ -40,4 +42,6 @@ def varied_inputs(
         d["bearing_stiffness_scale"] = rng.uniform(0.8, 1.2, n)
     d["ring_ovality_amplitude"] = rng.uniform(0, 5e-6, (n, 2))
     d["ring_ovality_phase"] = rng.uniform(0, 2 * np.pi, (n, 2))
+    d["pitch2_amplitude"] = rng.uniform(0, 1e-6, (n, N_MEMBER, 2))
+    d["pitch2_phase"] = rng.uniform(0, 2 * np.pi, (n, N_MEMBER, 2))
     return InstanceInputs.from_dict(d)
