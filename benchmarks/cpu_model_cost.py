@@ -53,10 +53,17 @@ if __name__ == "__main__":
 
 
 def _commit(path: Path) -> str | None:
-    r = subprocess.run(
-        ["git", "-C", str(path), "rev-parse", "HEAD"], capture_output=True, text=True
-    )
-    return r.stdout.strip() if r.returncode == 0 else None
+    """The commit checked out at ``path``, or None where ``path`` is no checkout's root
+    (an archive unpacked inside another checkout would report that one's commit)."""
+
+    def git(*args: str) -> str | None:
+        r = subprocess.run(["git", "-C", str(path), *args], capture_output=True, text=True)
+        return r.stdout.strip() if r.returncode == 0 else None
+
+    top = git("rev-parse", "--show-toplevel")
+    if top is None or Path(top).resolve() != Path(path).resolve():
+        return None
+    return git("rev-parse", "HEAD")
 
 
 def main(argv: list[str] | None = None) -> int:
