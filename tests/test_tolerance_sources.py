@@ -18,6 +18,7 @@ from warp_scsg.simulate import get_model
 from warp_scsg.validation.measure import (
     _static_mesh_forces,
     closed_form_path_sharing,
+    second_order_static_shares,
     thickness_static_shares,
 )
 
@@ -307,3 +308,15 @@ def test_sun_pitch_content_pairs_the_planets_as_ring_ovality_does(params):
     others = np.ones(22, bool)
     others[sun + [r31]] = False
     assert np.all(prep.o_sin[0, others, 0] == 0.0)
+
+
+@pytest.mark.parametrize("source", ["ovality", "sun_pitch"])
+def test_second_order_content_row_pairs_the_planets(params, source):
+    """The validation row's measure (validation.measure.second_order_static_shares): the
+    offsets that prepare() maps alternate around the stage, and the static pairs carry
+    1 +- x of the closed form within 1 % of x, stage 3 at 3 m/min, 10 um."""
+    r = second_order_static_shares(params, get_model(params), 0, 3.0, source, 10e-6)
+    assert r["pattern"] in ([1.0, -1.0, 1.0, -1.0], [-1.0, 1.0, -1.0, 1.0])
+    assert r["x"] > 0.04
+    assert r["pair_up"] - 1.0 == pytest.approx(r["x"], rel=0.01)
+    assert 1.0 - r["pair_down"] == pytest.approx(r["x"], rel=0.01)

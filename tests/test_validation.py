@@ -159,6 +159,19 @@ def _thickness_off(n: dict) -> None:
     n["thickness"]["stage3"]["static"][2]["vs_pin_max_abs"] = 1e-3
 
 
+def _pairs_on_closed_form(n: dict) -> None:
+    for c in n["second_order"]["cases"]:
+        c["pattern"] = [1.0, -1.0, 1.0, -1.0]
+        c["pair_up"], c["pair_down"] = 1.0 + c["x"], 1.0 - c["x"]
+
+
+def _pairs_off(n: dict) -> None:
+    """One case's pair 2 % of x off the closed form (the criterion allows 1 %)."""
+    _pairs_on_closed_form(n)
+    c = n["second_order"]["cases"][-1]
+    c["pair_up"] = 1.0 + 1.02 * c["x"]
+
+
 def _base(key: str, factor: float = 1.0) -> Callable[[dict], float]:
     return lambda n: factor * n["base_frequencies_hz"][key]
 
@@ -278,6 +291,7 @@ FLIPS: dict[str, tuple[Callable[[dict], None], Callable[[dict], None]]] = {
     ),
     "pin_error_sharing": (_pin_on_closed_form, _pin_off),
     "thickness_sharing": (_thickness_on_closed_form, _thickness_off),
+    "second_order_pairs": (_pairs_on_closed_form, _pairs_off),
     "contact_no_pull": (
         _set(contact__min_drive_flank_force_N=0.0),
         _set(contact__min_drive_flank_force_N=-1.0),

@@ -282,6 +282,7 @@ def measure(runs: Runs) -> Measurements:
     _modal(p, model, num)
     _pin(p, cfg, model, num, data, runs)
     _thickness(p, model, num)
+    _second_order(p, model, num)
     _contact(num, runs)
     _iso_dynamic_factor(p, num, runs)
     num["runout_eccentricity_um"] = (runs.runout_eccentricity * 1e6).round(1).tolist()
@@ -780,6 +781,89 @@ def thickness_static_shares(
         "h_pin": (ring[2] / ring[2].mean()).tolist(),
         **cf,
     }
+
+
+#: second-order content of the pairs row: ring ovality amplitude A and the sun's
+#: order-2 pitch amplitude P [m] (docs/tolerances.md 2.3b, 2.1c)
+SECOND_ORDER_AMPLITUDE = 10e-6
+
+
+def second_order_static_shares(
+    p: ws.GearboxParams, model: Model, stage: int, traction: float, source: str, amp: float
+) -> dict[str, Any]:
+    """Quasi-static ring-mesh shares of planetary ``stage`` (0: the paper's stage 3) at
+    ``traction`` [m/min] under second-order content frozen at the instant its channel
+    angle is 0: ``source`` "ovality" (the ring's, amplitude A = ``amp`` [m]) or
+    "sun_pitch" (the sun's order-2 pitch content P = ``amp``). The mesh offsets come
+    from :func:`warp_scsg.excitation.prepare`, so the row checks the inputs' mapping
+    too; planets a quarter turn apart see opposite offsets, and the pairs (1, 3) and
+    (2, 4) carry 1 +- x, x = k_eq eps / F_mean of :func:`closed_form_path_sharing` for
+    the offset eps. Returns the shares ``h_static``, eps, x and the pair means."""
+    from warp_scsg.assembly import MEMBER_NAMES
+    from warp_scsg.excitation import prepare
+
+    alpha = math.radians(p.planetary.pressure_angle_deg)
+    d = ws.InstanceInputs.error_free(p, 2).to_dict()
+    d["traction_speed"] = np.full(2, traction)
+    if source == "ovality":
+        d["ring_ovality_amplitude"][1, stage] = amp
+        d["ring_ovality_phase"][1, stage] = 0.4
+        meshes = list(range(10 + 8 * stage, 14 + 8 * stage))
+    elif source == "sun_pitch":
+        g = MEMBER_NAMES.index(f"s{stage + 3}")
+        d["pitch2_amplitude"][1, g, 0] = amp
+        d["pitch2_phase"][1, g, 0] = 0.7
+        meshes = list(range(6 + 8 * stage, 10 + 8 * stage))
+    else:
+        raise ValueError(f"source must be 'ovality' or 'sun_pitch', got {source!r}")
+    inp = ws.InstanceInputs.from_dict(d)
+    prep = prepare(model, inp)
+    offset = prep.o_cos[1, meshes, 0]  # sin 0 = 0, cos 0 = 1
+    d["ste_mean"][1, meshes] += offset
+    d["ring_ovality_amplitude"][:] = 0.0
+    d["pitch2_amplitude"][:] = 0.0
+    F = _static_mesh_forces(model, ws.InstanceInputs.from_dict(d))
+    ring = F[:, 10 + 8 * stage : 14 + 8 * stage]
+    eps = float(np.abs(offset).max())
+    cf = closed_form_path_sharing(
+        model.meshes[6 + 8 * stage].k_mean,
+        model.meshes[10 + 8 * stage].k_mean,
+        p.planetary.bearing_stiffness_planet[stage],
+        alpha,
+        eps,
+        float(ring[0].mean()),
+    )
+    h = ring[1] / ring[1].mean()
+    # the pattern's sign: the pair whose offset is positive carries 1 + x
+    up = 0 if offset[0] > 0 else 1
+    return {
+        "source": source,
+        "traction": traction,
+        "eps_m": eps,
+        "pattern": (np.sign(offset)).tolist(),
+        "x": 4.0 * (1.0 - cf["h24"]),
+        "h_static": h.tolist(),
+        "pair_up": float(0.5 * (h[up] + h[up + 2])),
+        "pair_down": float(0.5 * (h[1 - up] + h[3 - up])),
+    }
+
+
+def _second_order(p, model, num) -> None:
+    """:func:`second_order_static_shares` of both sources and stages at 3 m/min, with the
+    shipped (fixed) sun and with a floating one."""
+    from warp_scsg.simulate import get_model
+
+    from .runs import floating_sun_params
+
+    out: list[dict[str, Any]] = []
+    for label, pp in (("fixed", p), ("floating", floating_sun_params(p))):
+        mm = model if pp is p else get_model(pp)
+        for source in ("ovality", "sun_pitch"):
+            for st in (0, 1):
+                r = second_order_static_shares(pp, mm, st, 3.0, source, SECOND_ORDER_AMPLITUDE)
+                r.update(sun=label, stage=st + 3)
+                out.append(r)
+    num["second_order"] = {"amplitude_m": SECOND_ORDER_AMPLITUDE, "cases": out}
 
 
 def _thickness(p, model, num) -> None:

@@ -35,6 +35,7 @@ CRITERIA: dict[str, str] = {
     "current_ste": "the RMS current with STE exceeds that without by more than 0.5 %",
     "motor": "within 0.5 % of the circuit's steady state",
     "pin": "h_2, h_4 within 10 % of the closed-form effect; h_1 inside its bounds",
+    "pairs": "each pair's mean share within 1 % of the closed-form effect x of 1 +- x",
     "no_pull": "the least force of every mesh without back-flank contact is >= 0",
     "share_sum": "|sum of the shares - 4| <= 1e-5 (fp32) in every run and stage",
     "saturation": "|h_2 - h_4| <= 0.05 at every torque; H_rp rises by no more than 0.01 "

@@ -770,6 +770,46 @@ def pin_error_sharing(n: Numbers) -> Row:
     )
 
 
+def second_order_pairs(n: Numbers) -> Row:
+    """Independent: quasi-static load sharing under second-order content (a ring's
+    ovality, the sun's order-2 pitch content) against the pairs closed form 1 +- x, with
+    a fixed and a floating sun."""
+    so = n["second_order"]
+    cases = so["cases"]
+
+    def dev(c: Mapping[str, Any]) -> float:
+        return max(abs(c["pair_up"] - 1.0 - c["x"]), abs(1.0 - c["pair_down"] - c["x"])) / c["x"]
+
+    worst = max(dev(c) for c in cases)
+    alt = all(c["pattern"] in ([1.0, -1.0, 1.0, -1.0], [-1.0, 1.0, -1.0, 1.0]) for c in cases)
+    ok = alt and worst <= 0.01
+
+    def pick(source: str, sun: str) -> Mapping[str, Any]:
+        return next(
+            c for c in cases if c["source"] == source and c["sun"] == sun and c["stage"] == 3
+        )
+
+    def txt(c: Mapping[str, Any]) -> str:
+        h = c["h_static"]
+        return f"h = {h[0]:.4f}, {h[1]:.4f}, {h[2]:.4f}, {h[3]:.4f} against pairs 1 +- {c['x']:.4f}"
+
+    return Row(
+        "independent",
+        f"quasi-static load sharing under second-order content, {so['amplitude_m'] * 1e6:g} um "
+        "(ring ovality; the sun's order-2 pitch content), 3 m/min",
+        "planets a quarter turn apart see opposite offsets +-eps (docs/tolerances.md 2.3b, "
+        "2.1c): the pairs (1, 3) and (2, 4) carry 1 +- x, x = k_eq eps / F, and a floating "
+        "sun moves load within a pair only",
+        f"stage 3, ovality: {txt(pick('ovality', 'fixed'))} (floating sun: "
+        f"{txt(pick('ovality', 'floating'))}); sun pitch: {txt(pick('sun_pitch', 'fixed'))}; "
+        f"worst pair off the closed form by {100 * worst:.1e} % of x over both stages, "
+        "sources and suns",
+        _verdict(ok),
+        "",
+        CRITERIA["pairs"],
+    )
+
+
 def thickness_sharing(n: Numbers) -> Row:
     """Independent: quasi-static load sharing with one thicker planet against the closed
     form of a planet's path interference, and against the pin error it equals."""
@@ -942,6 +982,7 @@ STATEMENTS: tuple[Callable[[Numbers], Row], ...] = (
     planetary_modal_structure,
     pin_error_sharing,
     thickness_sharing,
+    second_order_pairs,
     contact_no_pull,
     shares_sum_to_planets,
     pin_error_saturation,
