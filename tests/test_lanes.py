@@ -342,7 +342,8 @@ def test_fp64_lanes_equal_one_thread(fp64_one, fp64_lanes):
     # an instance whose teeth rattle (a mesh out of contact for over a tenth of the
     # window, at low torque) re-engages with an impact every few steps, and each impact
     # amplifies the last-bit differences of the two orders of summation: its final state
-    # is held to 1e-6 (seen: 8.3e-8), every other one's to 1e-9
+    # is held to 1e-6 (seen: 3.5e-9; 8.3e-8 with 3 um of pitch content), every other
+    # one's to 1e-9
     rattle = (one.stats["mesh_separation_fraction"] > 0.1).any(axis=1)
     assert (ok & ~rattle).sum() >= N // 2
     for sel, rtol in ((ok & ~rattle, 1e-9), (ok & rattle, 1e-6)):
