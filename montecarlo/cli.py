@@ -260,9 +260,12 @@ def check_file(path: str | Path) -> str:
     """
     import tomllib
 
-    from .study import read_file_bytes
+    from .study import STUDY_PRESETS, preset_study_path, read_file_bytes
 
     p = Path(path)
+    # a preset name, unless a file of that name is here (as for `study run`)
+    if str(path) in STUDY_PRESETS and not p.exists():
+        p = preset_study_path(str(path))
     raw = read_file_bytes(p)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
@@ -410,7 +413,9 @@ def register(subparsers: Any) -> None:
     summ.set_defaults(func=cmd_summary)
 
     chk = ssub.add_parser("check", help="validate a study or gearbox file without running it")
-    chk.add_argument("file", help="study TOML (or gearbox parameter TOML)")
+    chk.add_argument(
+        "file", help="study TOML (or gearbox parameter TOML), or a preset: default, sensitivity"
+    )
     chk.set_defaults(func=cmd_check)
 
     rep = subparsers.add_parser("report", help="HTML report of a study store")

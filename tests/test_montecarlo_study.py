@@ -163,6 +163,10 @@ def test_check_command_validates_against_the_model(tmp_path, capsys):
     good.write_text(MINIMAL + "[simulation]\nduration = 0.1\n")
     assert cli_main(["study", "check", str(good)]) == 0
     assert "ok, study 'm'" in capsys.readouterr().out
+    # the presets by name, as `study run` takes them (the sensitivity one: 29 groups)
+    assert cli_main(["study", "check", "sensitivity"]) == 0
+    out = capsys.readouterr().out
+    assert "126976 instances" in out and "in 29 groups" in out
     # dt above the RK4 stability bound is refused before anything runs
     bad = tmp_path / "bad.toml"
     bad.write_text(MINIMAL + "[simulation]\nduration = 0.1\ndt = 0.001\n")
