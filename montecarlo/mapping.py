@@ -52,6 +52,7 @@ Sweep values (traction speed, coal hardness) are set per sweep point.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -60,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from warp_scsg import iso1328
+from warp_scsg.excitation import pitch_flank_count
 
 from .distributions import Distribution
 from .names import MEMBER_NAMES, MESH_MEMBERS, MESH_NAMES, MESH_STAGE, N_MESH
@@ -200,6 +202,7 @@ def pitch2_scale(sd_m: float, z: int) -> float:
     return sd_m / (math.sqrt(2.0 * z) * math.sin(2.0 * math.pi / z))
 
 
+@functools.cache
 def kuiper_quantile(p: float) -> float:
     """The p-quantile of the range of a standard Brownian bridge (Kuiper's V, CDF
     ``1 - 2 sum_k (4 k^2 v^2 - 1) exp(-2 k^2 v^2)``): 2.179 at p = 0.9973."""
@@ -228,11 +231,6 @@ def single_pitch_sd(f_p_um: float, F_pT_um: float, z: int, coverage: float) -> f
     both tolerances at least at the coverage."""
     p = math.erf(coverage / math.sqrt(2.0))
     return min(f_p_um / coverage, F_pT_um / (kuiper_quantile(p) * math.sqrt(z)))
-
-
-def meshes_of(g: int) -> tuple[int, ...]:
-    """The meshes member ``g`` takes part in, in mesh order."""
-    return tuple(m for m, pair in enumerate(MESH_MEMBERS) if g in pair)
 
 
 def thickness_tolerances(
@@ -575,15 +573,14 @@ def build_plan(study: Study, params: Any) -> MappingPlan:
                 scale = pitch2_scale(sd * UM, geo[g].z)
                 grp = _member_group("pitch", g)
                 # a planet or an idler meshes its two partners with opposite flanks
-                # (warp_scsg.excitation.pitch_flank): flank 1 is its second mesh's
+                # (warp_scsg.excitation.pitch_flank): flank 1 is its second mesh's; a
+                # flank that never meshes stays 0 and takes no coordinate
+                n_flanks = pitch_flank_count(MESH_MEMBERS, g)
                 for side in range(2):
-                    if side == 1 and len(meshes_of(g)) != 2:
-                        amp_items.append((f"pitch2[{name},{side}]", grp, zero))
-                        ph_items.append((f"pitch2_phase[{name},{side}]", grp, zero))
-                        continue
-                    amp = Distribution.make("rayleigh", sd=scale)
+                    drawn = side < n_flanks
+                    amp = Distribution.make("rayleigh", sd=scale) if drawn else zero
+                    ph = Distribution.make("phase") if drawn else zero
                     amp_items.append((f"pitch2[{name},{side}]", grp, amp))
-                    ph = Distribution.make("phase")
                     ph_items.append((f"pitch2_phase[{name},{side}]", grp, ph))
             add("per_member_flank", "pitch2_amplitude", amp_items)
             add("per_member_flank", "pitch2_phase", ph_items)

@@ -24,6 +24,7 @@ equilibrium of the time-averaged system under that load with steady-state curren
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,7 @@ __all__ = [
     "W_DOFS",
     "Prepared",
     "pitch_flank",
+    "pitch_flank_count",
     "prepare",
     "OperatingPointError",
 ]
@@ -62,13 +64,24 @@ class OperatingPointError(ValueError):
     """The requested load cannot be carried (for example beyond motor pull-out)."""
 
 
-def pitch_flank(model: Model, mesh: int, slot: int) -> int:
-    """Which flank of member ``model.meshes[mesh].members[slot]`` carries that mesh: 0,
-    or 1 in the second mesh of a member that meshes exactly two partners (a planet, an
-    idler), which drives one and is driven by the other, so with opposite flanks."""
-    g = model.meshes[mesh].members[slot]
-    own = [mi for mi, m in enumerate(model.meshes) if g in m.members]
-    return 1 if len(own) == 2 and own[1] == mesh else 0
+def _member_meshes(mesh_members: Sequence[tuple[int, int]], g: int) -> list[int]:
+    return [mi for mi, pair in enumerate(mesh_members) if g in pair]
+
+
+def pitch_flank_count(mesh_members: Sequence[tuple[int, int]], g: int) -> int:
+    """Flanks member ``g`` meshes with, for the meshes' ``(member, member)`` pairs
+    ``mesh_members``: 2 for a member that meshes exactly two partners (a planet, an
+    idler), which drives one and is driven by the other, so with opposite flanks; else 1
+    (a sun or a ring drives or is driven by all its planets with one flank)."""
+    return 2 if len(_member_meshes(mesh_members, g)) == 2 else 1
+
+
+def pitch_flank(mesh_members: Sequence[tuple[int, int]], mesh: int, slot: int) -> int:
+    """Which flank (0 or 1) of member ``mesh_members[mesh][slot]`` carries that mesh:
+    1 only in the second mesh of a member with two flanks (:func:`pitch_flank_count`)."""
+    g = mesh_members[mesh][slot]
+    own = _member_meshes(mesh_members, g)
+    return 1 if pitch_flank_count(mesh_members, g) == 2 and own[1] == mesh else 0
 
 
 @dataclass(frozen=True)
@@ -206,12 +219,13 @@ def prepare(model: Model, inputs: InstanceInputs, start: str = "equilibrium") ->
     chi = f("pitch2_phase")
     cos_par = math.cos(math.radians(p.parallel.pressure_angle_deg))
     cos_pl = math.cos(math.radians(p.planetary.pressure_angle_deg))
+    pairs = [m.members for m in model.meshes]
     for mi, m in enumerate(model.meshes):
         ca = cos_par if m.stage < 2 else cos_pl
         for j in range(2):
             g = m.members[j]
             sigma = -1.0 if g in RING_MEMBERS else 1.0
-            fl = pitch_flank(model, mi, j)
+            fl = pitch_flank(pairs, mi, j)
             arg = 2.0 * m.runout_beta[j] + chi[:, g, fl]
             amp = m.runout_sign[j] * ca * P[:, g, fl]
             o_sin[:, mi, j] += sigma * amp * np.sin(arg)
