@@ -17,8 +17,8 @@ from warp_scsg.montecarlo.study import StudyError, loads_study
 from warp_scsg.simulate import get_model
 from warp_scsg.validation.measure import (
     _static_mesh_forces,
-    closed_form_path_sharing,
     second_order_static_shares,
+    stage_path_sharing,
     thickness_static_shares,
 )
 
@@ -164,14 +164,7 @@ def test_ring_ovality_pairs_the_planets_and_no_floating_member_evens_it(params):
             d["ste_mean"][1, 10 + n] += sign * eps
         F = _static_mesh_forces(model, warp_scsg.InstanceInputs.from_dict(d))[:, 10:14]
         h = F[1] / F[1].mean()
-        cf = closed_form_path_sharing(
-            model.meshes[6].k_mean,
-            model.meshes[10].k_mean,
-            p.planetary.bearing_stiffness_planet[0],
-            alpha,
-            eps,
-            float(F[0].mean()),
-        )
+        cf = stage_path_sharing(p, model, 0, eps, float(F[0].mean()))
         x = 4.0 * (1.0 - cf["h24"])  # the closed form's x = k_eq eps / F_mean
         assert x > 0.05  # 10 um at 3 m/min: 1.07 / 0.93
         # the pairs carry exactly the closed form's shares; within a pair the planets

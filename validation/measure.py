@@ -745,6 +745,22 @@ def _pin(p, cfg: Settings, model, num, data, runs: Runs) -> None:
 THICKNESS_DEVIATION = 20e-6
 
 
+def stage_path_sharing(
+    p: ws.GearboxParams, model: Model, stage: int, eps: float, F_mean: float
+) -> dict[str, float]:
+    """:func:`closed_form_path_sharing` of planetary ``stage`` (0: the paper's stage 3)
+    of the gearbox: its sun-mesh, ring-mesh and planet-bearing stiffnesses and pressure
+    angle, path interference ``eps`` [m], equal-share mesh force ``F_mean`` [N]."""
+    return closed_form_path_sharing(
+        model.meshes[6 + 8 * stage].k_mean,
+        model.meshes[10 + 8 * stage].k_mean,
+        p.planetary.bearing_stiffness_planet[stage],
+        math.radians(p.planetary.pressure_angle_deg),
+        eps,
+        F_mean,
+    )
+
+
 def thickness_static_shares(
     p: ws.GearboxParams, model: Model, stage: int, traction: float, ds: float
 ) -> dict[str, Any]:
@@ -765,14 +781,7 @@ def thickness_static_shares(
     ring = F[:, 10 + 8 * stage : 14 + 8 * stage]
     sun = F[:, 6 + 8 * stage : 10 + 8 * stage]
     F_mean = float(ring[0].mean())
-    cf = closed_form_path_sharing(
-        model.meshes[6 + 8 * stage].k_mean,
-        model.meshes[10 + 8 * stage].k_mean,
-        p.planetary.bearing_stiffness_planet[stage],
-        alpha,
-        ds * math.cos(alpha),
-        F_mean,
-    )
+    cf = stage_path_sharing(p, model, stage, ds * math.cos(alpha), F_mean)
     return {
         "traction": traction,
         "F_mean_N": F_mean,
@@ -802,7 +811,6 @@ def second_order_static_shares(
     from warp_scsg.assembly import MEMBER_NAMES
     from warp_scsg.excitation import prepare
 
-    alpha = math.radians(p.planetary.pressure_angle_deg)
     d = ws.InstanceInputs.error_free(p, 2).to_dict()
     d["traction_speed"] = np.full(2, traction)
     if source == "ovality":
@@ -825,14 +833,7 @@ def second_order_static_shares(
     F = _static_mesh_forces(model, ws.InstanceInputs.from_dict(d))
     ring = F[:, 10 + 8 * stage : 14 + 8 * stage]
     eps = float(np.abs(offset).max())
-    cf = closed_form_path_sharing(
-        model.meshes[6 + 8 * stage].k_mean,
-        model.meshes[10 + 8 * stage].k_mean,
-        p.planetary.bearing_stiffness_planet[stage],
-        alpha,
-        eps,
-        float(ring[0].mean()),
-    )
+    cf = stage_path_sharing(p, model, stage, eps, float(ring[0].mean()))
     h = ring[1] / ring[1].mean()
     # the pattern's sign: the pair whose offset is positive carries 1 + x
     up = 0 if offset[0] > 0 else 1

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -736,6 +736,11 @@ def pin_sharing_ok(pin: Mapping[str, Any]) -> bool:
     return ok
 
 
+def _shares_text(h: Sequence[float]) -> str:
+    """The four planet shares of one static case, as the closed-form rows quote them."""
+    return f"h = {h[0]:.4f}, {h[1]:.4f}, {h[2]:.4f}, {h[3]:.4f}"
+
+
 def pin_error_sharing(n: Numbers) -> Row:
     """Independent: quasi-static load sharing with one pin error against a closed form."""
     pin = n["pin"]
@@ -745,9 +750,8 @@ def pin_error_sharing(n: Numbers) -> Row:
     s3, s4 = pin["stage3"]["static"][1], pin["stage4"]["static"][1]
 
     def txt(s):
-        h = s["h_static"]
         return (
-            f"h = {h[0]:.4f}, {h[1]:.4f}, {h[2]:.4f}, {h[3]:.4f}; closed form h2 = h4 = "
+            f"{_shares_text(s['h_static'])}; closed form h2 = h4 = "
             f"{s['h24']:.4f}, h1 + h3 = {s['h13_sum']:.4f}, h1 in [{s['h1_floating']:.4f}, "
             f"{s['h1_rigid']:.4f}]"
         )
@@ -790,8 +794,7 @@ def second_order_pairs(n: Numbers) -> Row:
         )
 
     def txt(c: Mapping[str, Any]) -> str:
-        h = c["h_static"]
-        return f"h = {h[0]:.4f}, {h[1]:.4f}, {h[2]:.4f}, {h[3]:.4f} against pairs 1 +- {c['x']:.4f}"
+        return f"{_shares_text(c['h_static'])} against pairs 1 +- {c['x']:.4f}"
 
     return Row(
         "independent",
@@ -820,9 +823,8 @@ def thickness_sharing(n: Numbers) -> Row:
     s3, s4 = th["stage3"]["static"][1], th["stage4"]["static"][1]
 
     def txt(s):
-        h = s["h_static"]
         return (
-            f"h = {h[0]:.4f}, {h[1]:.4f}, {h[2]:.4f}, {h[3]:.4f}; closed form h2 = h4 = "
+            f"{_shares_text(s['h_static'])}; closed form h2 = h4 = "
             f"{s['h24']:.4f}, h1 + h3 = {s['h13_sum']:.4f}"
         )
 
