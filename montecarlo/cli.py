@@ -97,16 +97,9 @@ def _param_error() -> type[Exception]:
 
 # ---------------------------------------------------------------- handlers
 def _load(study_arg: str | None, instances: int | None) -> Any:
-    from .study import STUDY_PRESETS, load_study, preset_study_path
+    from .study import load_study, study_file
 
-    if study_arg is None:
-        study_arg = "default"
-    # a preset name, unless a file of that name is here
-    if study_arg in STUDY_PRESETS and not Path(study_arg).exists():
-        path = preset_study_path(study_arg)
-    else:
-        path = Path(study_arg)
-    st = load_study(path)
+    st = load_study(study_file("default" if study_arg is None else study_arg))
     if instances is not None:
         if instances < 1:
             raise StudyError(f"--instances: must be >= 1, got {instances}")
@@ -260,12 +253,9 @@ def check_file(path: str | Path) -> str:
     """
     import tomllib
 
-    from .study import STUDY_PRESETS, preset_study_path, read_file_bytes
+    from .study import read_file_bytes, study_file
 
-    p = Path(path)
-    # a preset name, unless a file of that name is here (as for `study run`)
-    if str(path) in STUDY_PRESETS and not p.exists():
-        p = preset_study_path(str(path))
+    p = study_file(path)
     raw = read_file_bytes(p)
     try:
         data = tomllib.loads(raw.decode("utf-8"))

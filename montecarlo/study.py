@@ -53,6 +53,7 @@ __all__ = [
     "default_study_text",
     "default_study_path",
     "preset_study_path",
+    "study_file",
     "STUDY_PRESETS",
     "one_line",
 ]
@@ -1162,6 +1163,14 @@ def preset_study_path(name: str) -> Path:
     if name not in STUDY_PRESETS:
         raise StudyError(f"no study preset {name!r} (presets: {', '.join(STUDY_PRESETS)})")
     return Path(str(resources.files("warp_scsg.montecarlo") / "data" / STUDY_PRESETS[name]))
+
+
+def study_file(arg: str | Path) -> Path:
+    """The study file a command-line argument names: a preset name
+    (:data:`STUDY_PRESETS`) unless a file of that name is here, else the path itself."""
+    if str(arg) in STUDY_PRESETS and not Path(arg).exists():
+        return preset_study_path(str(arg))
+    return Path(arg)
 
 
 def default_study_path() -> Path:
