@@ -74,11 +74,15 @@ def _worker(
     }
 
 
-def _shutdown() -> None:
+def _shutdown_cpu() -> None:
     global _POOL, _POOL_WORKERS
     if _POOL is not None:
         _POOL.shutdown(wait=False, cancel_futures=True)
     _POOL, _POOL_WORKERS = None, 0
+
+
+def _shutdown() -> None:
+    _shutdown_cpu()
     _shutdown_devices()
 
 
@@ -108,7 +112,7 @@ def _pool(workers: int) -> ProcessPoolExecutor:
     """The kept pool of ``workers`` spawned processes (a new one for another count)."""
     global _POOL, _POOL_WORKERS
     if _POOL is None or _POOL_WORKERS != workers:
-        _shutdown()
+        _shutdown_cpu()
         _POOL = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
         _POOL_WORKERS = workers
     return _POOL
@@ -139,6 +143,9 @@ def run_sharded(
     from .simulate import SimulationResult
 
     n = inputs.n
+    if devices:
+        devices = tuple(devices[: max(1, min(len(devices), n))])
+        workers = len(devices)
     workers = min(workers, n)
     bounds = np.linspace(0, n, workers + 1).astype(int)
     text = params.source_text
@@ -150,13 +157,6 @@ def run_sharded(
     parts: list[dict | None] = [None] * workers
     n_steps = meta["n_steps"]
     done = 0
-    if devices:
-        devices = tuple(devices[: max(1, min(len(devices), n))])
-        workers = len(devices)
-        bounds = np.linspace(0, n, workers + 1).astype(int)
-        shard_of = np.searchsorted(bounds, hist, side="right") - 1
-        local = [tuple(int(h - bounds[k]) for h in hist[shard_of == k]) for k in range(workers)]
-        parts = [None] * workers
     try:
         futs = {
             (_device_pool(devices[k]) if devices else _pool(workers)).submit(
@@ -186,7 +186,7 @@ def run_sharded(
         # a spawned worker could not start (typically: the caller's script has no
         # ``if __name__ == "__main__":`` guard, or runs from stdin), or one died; run in
         # this process
-        _shutdown()
+        _shutdown_cpu()
         warnings.warn(
             "worker processes could not start; running on one core "
             "(guard the calling script with if __name__ == '__main__')",

@@ -456,11 +456,12 @@ def simulate(
     if len(ids) > 1 or shard_cpu:
         from ._shard import run_sharded
 
-        extra: dict = dict(devices=ids, lanes=lanes, layout=layout, chunk_steps=chunk_steps)
+        extra: dict = {}
         if shard_cpu:
             meta["lanes"] = 1
             meta["layout"] = KernelLayout(1).describe()
-            extra = {}
+        else:
+            extra = dict(devices=ids, lanes=lanes, layout=layout, chunk_steps=chunk_steps)
         return run_sharded(
             params,
             inputs,
