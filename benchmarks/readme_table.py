@@ -91,10 +91,11 @@ _KNOBS = (
 #: the N of the JAX ratio columns
 RATIO_SIZES = (10_000, 100_000, 1_000_000)
 
-#: The shipped kernels (the contact law with backlash, supports member by member, the
-#: rings' ovality, 14 TVMS harmonics, the trimmed statistics tile of "throughput") were
-#: first timed on a GPU at this moment. Files timed before it ran older kernels:
-#: docs/performance.md keeps their rates, the table shows the shipped ones only. A
+#: The kernels of the shipped model (the contact law with backlash, supports member by
+#: member, the rings' ovality, 14 TVMS harmonics, the trimmed statistics tile of
+#: "throughput"; not yet the pitch-content terms, whose GPU cost is untimed) were first
+#: timed on a GPU at this moment. Files timed before it ran older kernels:
+#: docs/performance.md keeps their rates, the table shows the newest ones only. A
 #: window study counts only where it ran the shipped parameter file (``"params":
 #: "shipped"``).
 SHIPPED_MODEL_SINCE = "2026-12-23T16:00:00+00:00"

@@ -294,7 +294,7 @@ def _stat_jobs(spec: KernelSpec, part: LanePartition) -> list[tuple[list[int], l
 #: counts and the minimum (rows 3-5) are accumulated in global memory even then. With
 #: all six in the tile the ``throughput`` layout's block needs 121,984 B of shared
 #: memory, so one block fits an SM of 228 KiB rather than two, which halves the
-#: resident threads; tests/test_layout_presets.py holds the two-block fit.
+#: resident threads; tests/test_lanes.py holds the two-block fit.
 TILE_MESH_STATS = 3
 
 

@@ -32,6 +32,12 @@ NAMES = list(LAYOUTS)
 CONTACT_COUNTS = ("mesh_separation_fraction", "mesh_back_impacts")
 
 
+def _rattling(stats: dict) -> np.ndarray:
+    """Instances whose teeth rattle: a mesh out of contact for over a tenth of the
+    window (at low torque), shape (n,)."""
+    return (np.asarray(stats["mesh_separation_fraction"]) > 0.1).any(axis=1)
+
+
 @pytest.fixture(scope="module")
 def inputs(params):
     d = varied_inputs(params, N, seed=11).to_dict()
@@ -344,7 +350,7 @@ def test_fp64_lanes_equal_one_thread(fp64_one, fp64_lanes):
     # amplifies the last-bit differences of the two orders of summation: its final state
     # is held to 1e-6 (seen: 3.5e-9; 8.3e-8 with 3 um of pitch content), every other
     # one's to 1e-9
-    rattle = (one.stats["mesh_separation_fraction"] > 0.1).any(axis=1)
+    rattle = _rattling(one.stats)
     assert (ok & ~rattle).sum() >= N // 2
     for sel, rtol in ((ok & ~rattle, 1e-9), (ok & rattle, 1e-6)):
         np.testing.assert_allclose(
@@ -377,7 +383,7 @@ def test_fp32_lanes_within_integrator_tolerances(fp64_one, fp32_lanes, layout):
     # amplifies the rounding of the one before: fp32 follows another trajectory of the
     # same rattle. Its peak shares are held to 0.02 (seen: 0.0155 on H_rp, 0.0012
     # without the pitch content), every other instance's to the issue's 0.005.
-    rattle = (ref["mesh_separation_fraction"] > 0.1).any(axis=1)
+    rattle = _rattling(ref)
     calm = ok & ~rattle
     assert calm.sum() >= N // 2 and (ok & rattle).any()
     for k in ("H_sp", "H_rp", "H_sp_mean", "H_rp_mean"):
@@ -411,6 +417,7 @@ def test_throughput_is_the_default_to_fp32_rounding(fp32_lanes, fp64_one):
     # damper) whose peak amplifies rounding: those instances are held to 1e-3 of scale,
     # the ones whose meshes stay in contact to 1e-4
     parted = (a.stats["mesh_separation_fraction"] > 0).any(axis=1)
+    rattle = _rattling(a.stats)[ok]
     assert parted[ok].any() and (~parted[ok]).any()
     assert np.isfinite(a.stats["H_rp"][ok]).all() and (a.stats["H_rp"][ok] > 1.0).all()
     worst = 0.0
@@ -428,11 +435,10 @@ def test_throughput_is_the_default_to_fp32_rounding(fp32_lanes, fp64_one):
             # in one instance; impacts agree)
             steps = (KW["duration"] - KW["window_start"]) / KW["dt"]
             unit = 1.0 / steps if k == "mesh_separation_fraction" else 1.0
-            shaken = (a.stats["mesh_separation_fraction"][ok] > 0.1).any(axis=1)
-            assert float(np.abs(got - ref)[~shaken].max()) <= 10 * unit, k
+            assert float(np.abs(got - ref)[~rattle].max()) <= 10 * unit, k
             # a rattling instance's two trajectories (below): 1 % of the window (seen:
             # 22 steps of 4990)
-            assert float(np.abs(got - ref)[shaken].max(initial=0.0)) <= 0.01 * steps * unit, k
+            assert float(np.abs(got - ref)[rattle].max(initial=0.0)) <= 0.01 * steps * unit, k
             continue
 
         def rel_diff(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -441,7 +447,6 @@ def test_throughput_is_the_default_to_fp32_rounding(fp32_lanes, fp64_one):
         exact = np.asarray(fp64_one.stats[k], dtype=np.float64)[ok]
         own = np.maximum(rel_diff(got, exact), rel_diff(ref, exact))  # each one's rounding
         diff = np.minimum(rel_diff(got, ref), own)
-        rattle = (a.stats["mesh_separation_fraction"][ok] > 0.1).any(axis=1)
         rel = float(diff[~parted[ok]].max())
         rel_parted = float(diff[parted[ok] & ~rattle].max())
         # rattling instances (see test_fp32_lanes_within_integrator_tolerances) follow
