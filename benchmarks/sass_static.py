@@ -184,9 +184,8 @@ def sass_counts(cubin: Path) -> dict[str, Any]:
         out["stage_loop"] = count_region(ins, *stage)
         # the stage loop's last barrier ends its exchanges: what follows runs at one
         # stage a step (the statistics and history blocks), what precedes at every stage
-        # (with stats_shared the statistics exchange is itself a barrier, so there the
-        # statistics count in the first part; without acc_shared the last barrier is the
-        # force exchange, so the accelerations count in the second)
+        # (without acc_shared the last barrier is the force exchange, so the
+        # accelerations count in the second part)
         bars = [a for a, t in ins if stage[0] <= a <= stage[1] and _opcode(t).startswith("BAR")]
         if bars:
             out["stage_loop_to_last_barrier"] = count_region(ins, stage[0], bars[-1])

@@ -281,33 +281,32 @@ def _excite_jobs(
     return [(runs[j], j == drum) for j in range(part.lanes)]
 
 
-def _stat_jobs(spec: KernelSpec, part: LanePartition) -> list[tuple[list[int], list[int]]]:
+def _stat_jobs(
+    spec: KernelSpec, part: LanePartition, lsc_light: bool = False
+) -> list[tuple[list[int], list[int]]]:
     """(meshes, planetary stages) whose statistics each lane keeps: its own meshes and
-    the load sharing of planetary stage s on lane (1 + s) % LANES."""
-    return [
-        (_lane_meshes(spec, part, ln), [s for s in range(2) if (1 + s) % part.lanes == ln])
-        for ln in range(part.lanes)
-    ]
+    the load sharing of planetary stage s on lane (1 + s) % LANES, or (``lsc_light``) on
+    the lane with the (s + 1)-th fewest meshes."""
+    meshes = [_lane_meshes(spec, part, ln) for ln in range(part.lanes)]
+    if lsc_light:
+        light = sorted(range(part.lanes), key=lambda ln: (len(meshes[ln]), ln))
+        home = {s: light[s % part.lanes] for s in range(2)}
+    else:
+        home = {s: (1 + s) % part.lanes for s in range(2)}
+    return [(meshes[ln], [s for s in range(2) if home[s] == ln]) for ln in range(part.lanes)]
 
 
-#: Mesh statistics a shared statistics tile holds (max, sum, sum of squares); the contact
-#: counts and the minimum (rows 3-5) are accumulated in global memory even then. With
-#: all six in the tile the ``throughput`` layout's block needs 121,984 B of shared
-#: memory, so one block fits an SM of 228 KiB rather than two, which halves the
-#: resident threads; tests/test_lanes.py holds the two-block fit.
-TILE_MESH_STATS = 3
-
-
-def _stat_rows(spec: KernelSpec, part: LanePartition, tile_only: bool = False) -> list[list[tuple]]:
+def _stat_rows(spec: KernelSpec, part: LanePartition, shared: bool = False) -> list[list[tuple]]:
     """Statistics each lane accumulates (:func:`_stat_jobs`): ("mesh", m, k), k = 0
     max, 1 sum, 2 sum of squares, 3 steps out of drive-flank contact, 4 back-flank
     impacts, 5 min (acc_mesh row 22 k + m, ``codegen.MESH_STAT_ROWS``), and ("lsc", r)
-    (acc_lsc row r). ``tile_only``: those a shared statistics tile holds (k below
-    :data:`TILE_MESH_STATS`)."""
-    n_k = TILE_MESH_STATS if tile_only else MESH_STAT_ROWS
+    (acc_lsc row r). ``shared`` (a shared statistics tile holds them all): the load
+    sharing on the lanes with the fewest meshes, which evens the tile's rows a lane
+    (the largest lane sizes the tile) so that two ``throughput`` blocks fit an SM of
+    228 KiB; tests/test_lanes.py holds the fit."""
     out: list[list[tuple]] = []
-    for meshes, stages in _stat_jobs(spec, part):
-        rows: list[tuple] = [("mesh", m, k) for m in meshes for k in range(n_k)]
+    for meshes, stages in _stat_jobs(spec, part, lsc_light=shared):
+        rows: list[tuple] = [("mesh", m, k) for m in meshes for k in range(MESH_STAT_ROWS)]
         for st_ in stages:
             rows += [("lsc", r) for r in lsc_rows(st_)]
         out.append(rows)
@@ -332,7 +331,7 @@ def tile_entries(spec: KernelSpec, layout: str = "default") -> dict[str, int]:
         "TB": 0 if cache else 2 * max(n_groups, 1),
         "TR": 2 * max(n_groups, 1),
         "TS": (
-            max(max(len(r) for r in _stat_rows(spec, part, tile_only=True)), 1)
+            max(max(len(r) for r in _stat_rows(spec, part, shared=True)), 1)
             if knobs["stats_shared"]
             else 0
         ),
@@ -568,11 +567,14 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
     ``layout`` of :data:`LAYOUTS`. What every layout has is in the module notes; the
     knobs a layout may turn on:
 
-    ``stats_shared``: the per-step statistics of the meshes (max, sum, sum of squares)
-    and of the load sharing (per-cycle maxima and LSC sums) live in a shared tile
-    during a launch, read from and written back to their global arrays once, instead of
-    a read-modify-write of global memory every step; the same arithmetic, so the same
-    numbers.
+    ``stats_shared``: the per-step statistics of the meshes (all six of
+    ``codegen.MESH_STAT_ROWS``) and of the load sharing (per-cycle maxima and LSC sums)
+    live in a shared tile during a launch, read from and written back to their global
+    arrays once, instead of a read-modify-write of global memory every step. Each
+    thread updates its own cells in place, a statistic read just before its update and
+    stored right after, with no barrier; the load sharing sits on the lanes with the
+    fewest meshes (:func:`_stat_rows`), so that two blocks fit an SM. The same
+    arithmetic, so the same numbers.
     ``native_publish``: a thread's column of an exchange tile is written by a native
     snippet, element ``(r, col)`` at the tile's compile-time row stride, then the block
     barrier, instead of ``wp.tile_assign(T, wp.tile(v))``. Warp's assign maps register
@@ -627,8 +629,8 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
     # rotation form: two rows (sin, cos of the fundamental) per group of a lane
     n_base = 2 * max(max(len(g) for g in groups), 1)
     ro = spec.ro_u
-    stat_jobs = _stat_jobs(spec, part)
-    stat_rows = _stat_rows(spec, part, tile_only=stats_shared)
+    stat_jobs = _stat_jobs(spec, part, lsc_light=stats_shared)
+    stat_rows = _stat_rows(spec, part, shared=stats_shared)
     n_stat = max(max(len(r) for r in stat_rows), 1)
     x_first, n_x = _excitation_layout(spec, part)
 
@@ -639,18 +641,19 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
 
     def stat_ref(key: tuple, ln: int) -> str:
         """What lane ``ln``'s update lines accumulate statistic ``key`` into: its global
-        entry, or (``stats_shared``, a row the tile holds) a local of the lane's
-        ``stats`` function."""
-        if not stats_shared or key not in stat_rows[ln]:
+        entry, or (``stats_shared``) a local of the lane's ``stats`` function, read from
+        and stored back to its cell of the tile."""
+        if not stats_shared:
             return stat_global(key, "inst")
         return f"s{stat_rows[ln].index(key)}"
 
-    def stat_lines(ln: int) -> list[str]:
-        """Lane ``ln``'s per-step updates of its mesh and load-sharing statistics."""
-        B: list[str] = []
+    def stat_groups(ln: int) -> list[list[str]]:
+        """Lane ``ln``'s per-step updates of its mesh and load-sharing statistics, one
+        group of lines per mesh and per planetary stage."""
+        G: list[list[str]] = []
         meshes, stages = stat_jobs[ln]
         for m in meshes:
-            B.append(f"F = {force_expr(spec.el_mesh.index(m))}")
+            B = [f"F = {force_expr(spec.el_mesh.index(m))}"]
             mx, sm, sq, sep, back, mn = (
                 stat_ref(("mesh", m, k), ln) for k in range(MESH_STAT_ROWS)
             )
@@ -660,17 +663,24 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
                 f"{back} = {contact_onset_expr(back, 'F')}",
                 f"{mn} = wp.min({mn}, F)",
             ]
+            G.append(B)
         for st_ in stages:
             fms = [force_expr(spec.el_mesh.index(6 + st_ * 8 + q)) for q in range(8)]
-            B.extend(
-                re.sub(
-                    r"acc_lsc\[(\d+), inst\]",
-                    lambda mt, ln=ln: stat_ref(("lsc", int(mt.group(1))), ln),
-                    x,
-                )
-                for x in lsc_lines(spec, st_, fms, "inst")
+            G.append(
+                [
+                    re.sub(
+                        r"acc_lsc\[(\d+), inst\]",
+                        lambda mt, ln=ln: stat_ref(("lsc", int(mt.group(1))), ln),
+                        x,
+                    )
+                    for x in lsc_lines(spec, st_, fms, "inst")
+                ]
             )
-        return B
+        return G
+
+    def stat_lines(ln: int) -> list[str]:
+        """Lane ``ln``'s per-step updates of its statistics (:func:`stat_groups`)."""
+        return [x for g in stat_groups(ln) for x in g]
 
     def col(ln: int) -> str:
         return "slot" if ln == 0 else f"slot + {WARP_SIZE * ln}"
@@ -987,20 +997,34 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
         ts_type = f"wp.tile(dtype=REAL, shape=({n_stat}, BLOCK))"
         sig = (
             f"TS: {ts_type}, T2: {t2_type}, slot: int, col: int, active: bool, "
-            "rpm0: wp.float64, t: wp.float64, inst: int, acc_cycle: wp.array2d(dtype=wp.int64), "
-            "acc_mesh: wp.array2d(dtype=REAL)"
+            "rpm0: wp.float64, t: wp.float64, inst: int, acc_cycle: wp.array2d(dtype=wp.int64)"
         )
+        L += [
+            'STORE_S = """',
+            "T.data(wp::tile_coord(row, col)) = v;",
+            '"""',
+            "",
+            "",
+            "@wp.func_native(STORE_S)",
+            f"def store_s(T: {ts_type}, row: int, col: int, v: REAL):",
+            '    """T[row, col] := v, without a barrier (a thread\'s own cell)."""',
+            "    ...",
+            "",
+            "",
+        ]
         for ln in range(lanes):
             a("@wp.func")
-            a(f"def stats_{ln}({sig}) -> VecS:")
-            a(f'    """Lane {ln}\'s statistics after this step (unchanged unless ``active``)."""')
-            for q in range(n_stat):
-                a(f"    s{q} = TS[{q}, col]")
-            body = stat_lines(ln)
-            if body:
-                a("    if active:")
-                L.extend("        " + x for x in body)
-            a(f"    return VecS({', '.join(f's{q}' for q in range(n_stat))})")
+            a(f"def stats_{ln}({sig}) -> int:")
+            a(f'    """Lane {ln}\'s statistics, updated in its own cells of TS if ``active``."""')
+            a("    if active:")
+            # each statistic is read just before its update and stored right after, so
+            # that none stays live across another's (nor is copied out of the function)
+            for g in stat_groups(ln):
+                used = sorted({int(q) for x in g for q in re.findall(r"\bs(\d+)\b", x)})
+                L.extend(f"        s{q} = TS[{q}, col]" for q in used)
+                L.extend("        " + x for x in g)
+                L.extend(f"        store_s(TS, {q}, col, s{q})" for q in used)
+            a("    return 0")
             a("")
             a("")
         L.extend(
@@ -1008,9 +1032,9 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
                 lanes,
                 "stats",
                 sig,
-                "VecS",
-                "TS, T2, slot, col, active, rpm0, t, inst, acc_cycle, acc_mesh",
-                "VecS()",
+                "int",
+                "TS, T2, slot, col, active, rpm0, t, inst, acc_cycle",
+                "0",
             )
         )
     # ------------------------------------------------------------------ kernel
@@ -1113,10 +1137,14 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
         L.extend(ind2 + "    " + x for x in B)
     if stats_shared:
         a("            if rk == 0:")
-        a("                # every thread takes part: a tile exchange is a block barrier")
         a("                active = st == 0 and step >= window_step")
-        stats_call = "stats(lane, TS, T2, slot, tid, active, rpm0, t, inst, acc_cycle, acc_mesh)"
-        a("                " + publish("TS", stats_call))
+        a(
+            "                # a thread's own cells of TS: no barrier; the forces it reads stay in T2"
+        )
+        a(
+            "                # until the next stage's exchange 1, a barrier every thread reaches first"
+        )
+        a("                stats(lane, TS, T2, slot, tid, active, rpm0, t, inst, acc_cycle)")
     a("                if st == 0 and hslot >= 0 and hist_every > 0:")
     a("                    if step % hist_every == 0:")
     a("                        r = step // hist_every")

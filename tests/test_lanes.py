@@ -117,10 +117,12 @@ def test_cached_excitation_and_statistics_jobs_cover_every_mesh_once(model):
         assert sum(drum for _, drum in jobs) == 1
     counts = [len(meshes) for meshes, _ in cl._excite_jobs(spec, part, True)]
     assert max(counts) <= -(-n // LANES) and min(counts) >= n // LANES
-    jobs = cl._stat_jobs(spec, part)
-    assert sorted(m for meshes, _ in jobs for m in meshes) == list(range(n))
-    assert sorted(s for _, stages in jobs for s in stages) == [0, 1]
-    assert sum(len(r) for r in cl._stat_rows(spec, part)) == MESH_STAT_ROWS * n + 2 * 20
+    for light in (False, True):
+        jobs = cl._stat_jobs(spec, part, lsc_light=light)
+        assert sorted(m for meshes, _ in jobs for m in meshes) == list(range(n))
+        assert sorted(s for _, stages in jobs for s in stages) == [0, 1]
+        rows = cl._stat_rows(spec, part, shared=light)
+        assert sum(len(r) for r in rows) == MESH_STAT_ROWS * n + 2 * 20
 
 
 def test_layout_table_and_refusals(model):
@@ -239,18 +241,28 @@ def test_shared_bytes_are_the_tiles_the_kernel_declares(model, layout, precision
 def test_two_throughput_blocks_share_a_hopper_sm(model):
     """The fp32 "throughput" block of the shipped gearbox leaves room for a second one on
     an SM of 228 KiB (H100, H200: 227 KiB a block, 1 KiB each reserved): with one block
-    an SM holds 128 threads instead of 256, and the rate halves. The contact counts and
-    the minimum stay out of the statistics tile for that (TILE_MESH_STATS)."""
+    an SM holds 128 threads instead of 256, and the rate halves. Its statistics tile
+    holds every mesh statistic; the load sharing sits on the lanes with the fewest
+    meshes for that, which the fit needs (the tile's rows are its largest lane's)."""
+    import re
+
     from warp_scsg.kernels import codegen_lanes as cl
     from warp_scsg.kernels import rk4
 
     spec = kernel_spec(model)
     per_block = KernelLayout(LANES, "throughput").shared_bytes(spec, "fp32") + rk4._STATIC_SMEM
     assert 2 * per_block <= 228 * 1024, per_block
-    # the statistics tile holds max, sum and sum of squares of its lane's meshes only
-    assert cl.TILE_MESH_STATS == 3
+    part = cl.partition(spec)
+    # with the load sharing on lanes (1 + s) % LANES, the tile would not fit twice
+    home = [len(r) for r in cl._stat_rows(spec, part, shared=False)]
+    light = [len(r) for r in cl._stat_rows(spec, part, shared=True)]
+    assert max(light) < max(home) and sum(light) == sum(home)
     src = KernelLayout(LANES, "throughput").source(spec, "fp32")
-    assert "acc_mesh[" in src.split("def stats_0(")[1].split("@wp.func")[0]
+    bodies = re.findall(r"^def stats_\d\(.*?(?=^@wp\.func|^@wp\.kernel)", src, flags=re.M | re.S)
+    assert len(bodies) == 4
+    # every statistic in the tile: no global read-modify-write of a statistic a step
+    assert not any("acc_mesh[" in b or "acc_lsc[" in b for b in bodies)
+    assert sum(b.count("store_s(TS,") for b in bodies) == sum(light)
 
 
 def test_shared_statistics_read_forces_from_the_tile(model):
