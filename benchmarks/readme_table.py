@@ -92,13 +92,12 @@ _KNOBS = (
 RATIO_SIZES = (10_000, 100_000, 1_000_000)
 
 #: The kernels of the shipped model (the contact law with backlash, supports member by
-#: member, the rings' ovality, 14 TVMS harmonics, the trimmed statistics tile of
-#: "throughput"; not yet the pitch-content terms, whose GPU cost is untimed) were first
-#: timed on a GPU at this moment. Files timed before it ran older kernels:
-#: docs/performance.md keeps their rates, the table shows the newest ones only. A
-#: window study counts only where it ran the shipped parameter file (``"params":
-#: "shipped"``).
-SHIPPED_MODEL_SINCE = "2026-12-23T16:00:00+00:00"
+#: member, the rings' ovality and the tooth-to-tooth pitch content, 14 TVMS harmonics,
+#: every statistic of "throughput" in its tile, updated in place) were first timed on a
+#: GPU at this moment. Files timed before it ran older kernels: docs/performance.md
+#: keeps their rates, the table shows the newest ones only. A window study counts only
+#: where it ran the shipped parameter file (``"params": "shipped"``).
+SHIPPED_MODEL_SINCE = "2026-12-23T19:40:00+00:00"
 #: periods of the slowest mesh a settled window covers (benchmarks.throughput)
 SETTLED_CYCLES = 3
 

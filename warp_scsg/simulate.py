@@ -57,18 +57,15 @@ __all__ = [
 #:
 #: - "default": NVRTC compiles it in 17 s on a 2-core CPU
 #:   (benchmarks/results/compile_nvrtc_cpu_2026-12-16.json), which keeps a cold
-#:   10,000-instance study inside a minute; on the shipped model 2.17-2.50e8
+#:   10,000-instance study inside a minute; on the shipped model 2.18e8
 #:   instance-steps/s on an H100 (fp32, N = 1e6, 5090-step windows, statistics from
-#:   mid-run: window_nvidia-h100-80gb-hbm3_2026-12-23T1848.json, the first with the
-#:   pitch-content terms, and ..T1633.json before them);
-#: - "throughput": the statistics in a shared tile, native exchange stores, and the
-#:   excitation cached once a step and spread over the lanes, for ~130 s of NVRTC on a
-#:   2-core CPU (148-300 s on the GPU hosts). On the linear-law model it ran 4.70e8 on
-#:   an H200 against "default"'s 3.38e8 (throughput_nvidia-h200_2026-12-17T1207.json);
-#:   on the shipped model 3.09e8 against "default"'s 2.17e8 on one H100
-#:   (window_nvidia-h100-80gb-hbm3_2026-12-23T1848.json, where it is named "tp_ip6"):
-#:   every statistic of the meshes and the load sharing in the tile, updated in place
-#:   (kernels.codegen_lanes.generate_lane_source).
+#:   mid-run: window_nvidia-h100-80gb-hbm3_2026-12-23T1942.json);
+#: - "throughput": the statistics in a shared tile (every statistic of the meshes and
+#:   the load sharing, updated in place), native exchange stores, and the excitation
+#:   cached once a step and spread over the lanes, for ~130 s of NVRTC on a 2-core CPU
+#:   (148-300 s on the GPU hosts). On the shipped model 3.03e8 in the same window
+#:   study, and 3.39e8 from step 0 in a full throughput run
+#:   (throughput_nvidia-h100-80gb-hbm3_2026-12-23T1948.json).
 LAYOUT_PRESETS: dict[str, dict[str, bool]] = _LAYOUTS
 
 
