@@ -473,22 +473,25 @@ def _frequency_lines(spec: KernelSpec, stages: list[int], chans: list[int]) -> l
     return L
 
 
-#: a thread's store into its own cell of the cached-excitation tile: no barrier, as no
-#: other thread reads the cell (a Warp tile element assignment would end with one, which
-#: a lane's branch must not reach: see the module notes)
-_STORE_X = [
-    'STORE_X = """',
-    "T.data(wp::tile_coord(row, col)) = v;",
-    '"""',
-    "",
-    "",
-    "@wp.func_native(STORE_X)",
-    "def store_x(T: wp.tile(dtype=REAL, shape=(NX, 32)), row: int, col: int, v: REAL):",
-    '    """T[row, col] := v, without a barrier (a thread\'s own cell)."""',
-    "    ...",
-    "",
-    "",
-]
+def _own_cell_store_lines(name: str, tile_type: str) -> list[str]:
+    """A native function ``name(T, row, col, v)``: ``T[row, col] = v`` without a
+    barrier, for a thread's own cell of a shared tile, which no other thread reads (a
+    Warp tile element assignment ends with one, which a lane's branch must not reach:
+    see the module notes)."""
+    snippet = name.upper()
+    return [
+        f'{snippet} = """',
+        "T.data(wp::tile_coord(row, col)) = v;",
+        '"""',
+        "",
+        "",
+        f"@wp.func_native({snippet})",
+        f"def {name}(T: {tile_type}, row: int, col: int, v: REAL):",
+        '    """T[row, col] := v, without a barrier (a thread\'s own cell)."""',
+        "    ...",
+        "",
+        "",
+    ]
 
 
 def _cached_excitation_func(
@@ -730,7 +733,7 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
     a("")
     a("")
     if cache_excitation:
-        L += _STORE_X
+        L += _own_cell_store_lines("store_x", "wp.tile(dtype=REAL, shape=(NX, 32))")
     if native_publish:
         L += _publish_lines("P", P1)
         L += _publish_lines("F", P2)
@@ -999,19 +1002,7 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
             f"TS: {ts_type}, T2: {t2_type}, slot: int, col: int, active: bool, "
             "rpm0: wp.float64, t: wp.float64, inst: int, acc_cycle: wp.array2d(dtype=wp.int64)"
         )
-        L += [
-            'STORE_S = """',
-            "T.data(wp::tile_coord(row, col)) = v;",
-            '"""',
-            "",
-            "",
-            "@wp.func_native(STORE_S)",
-            f"def store_s(T: {ts_type}, row: int, col: int, v: REAL):",
-            '    """T[row, col] := v, without a barrier (a thread\'s own cell)."""',
-            "    ...",
-            "",
-            "",
-        ]
+        L += _own_cell_store_lines("store_s", ts_type)
         for ln in range(lanes):
             a("@wp.func")
             a(f"def stats_{ln}({sig}) -> int:")
