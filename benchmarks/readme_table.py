@@ -427,8 +427,9 @@ def render(results: Path, since: str = "") -> str:
         )
         if any(r.stats_from_half for r in rows):
             note += (
-                " \u2020 A window with the statistics accumulated from mid-run; from step 0 "
-                "the rate is about 3 % lower."
+                " \u2020 A window study's rate (`benchmarks.window`, the statistics accumulated "
+                "from mid-run), not a full run's; the two benchmarks can differ by some "
+                'percent on one card (docs/performance.md, "The timed window").'
             )
         out += [
             f"| card | layout | best instance-steps/s (N) | x JAX at N = {ns} | "
