@@ -74,7 +74,7 @@ def test_files_of_an_earlier_model_or_another_parameter_file_are_no_row(
     ]
     assert rows[1].sources == (new.name,)
     text = readme_table.render(tmp_path, since)
-    assert "2.50e8\u2020 (1e6)" in text and "\u2020 A window with the statistics" in text
+    assert "2.50e8\u2020 (1e6)" in text and "\u2020 A window study's rate" in text
     assert [r.rate for r in readme_table.table_rows(tmp_path)] == [3e8, 9e8]
 
 
