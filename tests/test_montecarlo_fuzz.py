@@ -236,7 +236,11 @@ def malformed_study(draw) -> bytes:
             elif path[-1] in ("tangential_um", "radial_um"):
                 _set(doc, path, draw(st.one_of(texts, st.booleans(), datetimes)))
             else:
-                _set(doc, path, _wrong_type(v, draw))
+                # wrong against the schema's type (BASE's value), not against what an
+                # earlier mutation put there: wrong-typing a string that an earlier
+                # mutation put in place of an integer could draw a valid integer back
+                v0 = _get(BASE, path)
+                _set(doc, path, _wrong_type(v if v0 is None else v0, draw))
         elif kind == "nonfinite":
             numeric = [
                 p
