@@ -1,21 +1,28 @@
 """Compile the CUDA kernels ahead of time into the kernel cache, without a GPU.
 
-NVRTC builds the kernel on the CPU of whatever machine first loads it (17 s for the
-default layout, ~130 s for "throughput" on a 2-core CPU). This builds them for a CUDA
+NVRTC builds the kernel on the CPU of whatever machine first loads it (31 s for the
+default layout, 126 s for "throughput" on a 2-core AMD EPYC:
+``benchmarks/results/precompile_amd-epyc_2026-12-23T2036.json``). This builds them for a CUDA
 architecture here, into the cache a GPU machine then reads:
 
     WARP_SCSG_KERNEL_CACHE=/path/to/cache python -m benchmarks.precompile [--arch 90]
 
 Builds one thread per instance and the 4-lane kernel in each named layout of
 ``--layouts``, for each precision of ``--precision``, of the shipped gearbox (or
-``--params``).
+``--params``). ``--out DIR`` keeps the build times as
+``DIR/precompile_<cpu>_<date>.json``: they are NVRTC's times on this CPU only where the
+cache held none of the modules (a cached module takes well under a second).
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime as _dt
+import json
 import os
+import platform
 import time
+from pathlib import Path
 
 import warp_scsg as ws
 from warp_scsg.kernels.rk4 import LAYOUTS, KernelLayout, _load_module, _wp
@@ -28,17 +35,43 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--params", default=None, help="gearbox TOML (default: the shipped one)")
     ap.add_argument("--precision", nargs="+", default=["fp32", "fp64"])
     ap.add_argument("--layouts", nargs="+", default=["default"], choices=list(LAYOUTS))
+    ap.add_argument("--out", default="", help="folder of the JSON of build times ('' none)")
     a = ap.parse_args(argv)
     if not os.environ.get("WARP_SCSG_KERNEL_CACHE"):
         raise SystemExit("set WARP_SCSG_KERNEL_CACHE to the cache folder to fill")
     wp = _wp()
     spec = kernel_spec(get_model(ws.load_params(a.params)))
     forms = [KernelLayout(1)] + [KernelLayout(4, name) for name in a.layouts]
+    builds = []
     for prec in a.precision:
         for layout in forms:
             t = time.perf_counter()
             out = wp.compile_aot_module(_load_module(spec, prec, layout), arch=a.arch)
-            print(f"{prec}, {layout.name}: {time.perf_counter() - t:.1f} s -> {out[0]}")
+            sec = time.perf_counter() - t
+            print(f"{prec}, {layout.name}: {sec:.1f} s -> {out[0]}")
+            builds.append(
+                {"precision": prec, "lanes": layout.lanes, "layout": layout.name, "seconds": sec}
+            )
+    if a.out:
+        from benchmarks.cpu_peers import dist_versions, slug
+        from benchmarks.main_job import _cpu_name
+
+        res = {
+            "what": "ahead-of-time build of the CUDA kernel modules (NVRTC, then the cubin) "
+            "on this CPU, one after another",
+            "date": _dt.datetime.now(_dt.UTC).isoformat(),
+            "cpu": _cpu_name(),
+            "cores": os.cpu_count(),
+            "arch": a.arch,
+            "params": a.params or "shipped",
+            "versions": {"python": platform.python_version(), **dist_versions(("warp-lang",))},
+            "builds": builds,
+        }
+        stamp = res["date"][:16].replace(":", "")
+        path = Path(a.out) / f"precompile_{slug(res['cpu'])}_{stamp}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(res, indent=1) + "\n")
+        print("wrote", path)
 
 
 if __name__ == "__main__":

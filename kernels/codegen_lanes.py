@@ -88,9 +88,10 @@ LANES = 4
 #: the named forms of the lane kernel, smallest first (a device whose shared memory is
 #: too small for one falls back to the one before it): name -> the knobs it turns on
 #: (:func:`generate_lane_source`; a knob not named is off). "default" compiles fastest
-#: (NVRTC 17 s on a 2-core CPU, ``benchmarks/results/compile_nvrtc_cpu_2026-12-16.json``);
-#: "throughput" runs +39 % (H200, fp32, N = 1e6, settled windows:
-#: ``window_nvidia-h200_2026-12-17T1204.json``) for ~130 s of NVRTC.
+#: (31 s for its sm_90 cubin on a 2-core CPU); "throughput" runs +39 % on the shipped
+#: model (H100, fp32, N = 1e6, settled windows:
+#: ``window_nvidia-h100-80gb-hbm3_2026-12-23T1942.json``) for 126 s
+#: (``precompile_amd-epyc_2026-12-23T2036.json``).
 LAYOUTS: dict[str, dict[str, bool]] = {
     "default": {},
     "throughput": {
