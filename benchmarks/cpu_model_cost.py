@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="benchmarks/results")
     a = ap.parse_args(argv)
-    from benchmarks.cpu_peers import dist_versions, slug
+    from benchmarks.cpu_peers import dist_versions, write_result
     from benchmarks.main_job import _cpu_name
 
     rows: list[dict[str, Any]] = []
@@ -133,11 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(json.dumps(res, indent=1))
     if a.out:
-        stamp = res["date"][:16].replace(":", "")
-        path = Path(a.out) / f"cpu_model_cost_{slug(res['cpu'])}_{stamp}.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(res, indent=1) + "\n")
-        print("wrote", path)
+        write_result(res, a.out, "cpu_model_cost", res["cpu"])
     return 0
 
 

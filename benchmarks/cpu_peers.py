@@ -34,6 +34,7 @@ __all__ = [
     "scipy_rk45",
     "run_all",
     "slug",
+    "write_result",
 ]
 
 
@@ -64,6 +65,17 @@ def slug(text: str) -> str:
     """File-name form of a card or CPU name ("NVIDIA H100 80GB HBM3" -> "nvidia-h100-80gb-hbm3")."""
     s = re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
     return s or "unknown"
+
+
+def write_result(res: dict[str, Any], out: str | Path, prefix: str, where: str) -> Path:
+    """Write ``res`` as ``out/<prefix>_<slug(where)>_<YYYY-MM-DDTHHMM>.json``, the time
+    from its ISO ``"date"``, print the path and return it."""
+    stamp = res["date"][:16].replace(":", "")
+    path = Path(out) / f"{prefix}_{slug(where)}_{stamp}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(res, indent=1) + "\n")
+    print("wrote", path)
+    return path
 
 
 def _varied(params: Any, n: int, seed: int = 2) -> Any:

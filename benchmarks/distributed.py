@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     from distributed import LocalCluster
 
-    from benchmarks.cpu_peers import dist_versions, slug
+    from benchmarks.cpu_peers import dist_versions, write_result
     from benchmarks.main_job import _card, _cpu_name
     from warp_scsg.montecarlo.runner import run_study
     from warp_scsg.montecarlo.store import open_results
@@ -132,11 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(json.dumps(res, indent=1))
     if a.out:
-        stamp = res["date"][:16].replace(":", "")
-        path = Path(a.out) / f"distributed_{slug(res['card'] or res['cpu'])}_{stamp}.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(res, indent=1) + "\n")
-        print("wrote", path)
+        write_result(res, a.out, "distributed", res["card"] or res["cpu"])
     return 0 if all(r.get("identical_to_plain", True) for r in rows) else 1
 
 

@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-report", dest="report", action="store_false")
     ap.add_argument("--work", help="folder to run in and keep (default: a temporary one)")
     a = ap.parse_args(argv)
-    from benchmarks.cpu_peers import dist_versions, slug
+    from benchmarks.cpu_peers import dist_versions, write_result
 
     card = _card() if (a.device or "").startswith("cuda") else None
     with tempfile.TemporaryDirectory() as tmp:
@@ -149,11 +149,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
     if a.out:
-        stamp = res["date"][:16].replace(":", "")
-        path = Path(a.out) / f"main_job_{slug(card or res['cpu'])}_{stamp}.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(res, indent=1) + "\n")
-        print("wrote", path)
+        write_result(res, a.out, "main_job", card or res["cpu"])
     ok = all(r["returncode"] == 0 for r in runs) and (rep is None or rep["returncode"] == 0)
     return 0 if ok else 1
 

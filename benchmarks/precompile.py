@@ -18,11 +18,9 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
 import os
 import platform
 import time
-from pathlib import Path
 
 import warp_scsg as ws
 from warp_scsg.kernels.rk4 import LAYOUTS, KernelLayout, _load_module, _wp
@@ -53,7 +51,7 @@ def main(argv: list[str] | None = None) -> None:
                 {"precision": prec, "lanes": layout.lanes, "layout": layout.name, "seconds": sec}
             )
     if a.out:
-        from benchmarks.cpu_peers import dist_versions, slug
+        from benchmarks.cpu_peers import dist_versions, write_result
         from benchmarks.main_job import _cpu_name
 
         res = {
@@ -67,11 +65,7 @@ def main(argv: list[str] | None = None) -> None:
             "versions": {"python": platform.python_version(), **dist_versions(("warp-lang",))},
             "builds": builds,
         }
-        stamp = res["date"][:16].replace(":", "")
-        path = Path(a.out) / f"precompile_{slug(res['cpu'])}_{stamp}.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(res, indent=1) + "\n")
-        print("wrote", path)
+        write_result(res, a.out, "precompile", res["cpu"])
 
 
 if __name__ == "__main__":

@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> None:
     if a.base < 32 or a.base & (a.base - 1):
         raise SystemExit(f"--base: a power of 2 of at least 32, got {a.base}")
 
-    from benchmarks.cpu_peers import dist_versions, slug
+    from benchmarks.cpu_peers import dist_versions, write_result
     from benchmarks.main_job import _card, _cpu_name
     from warp_scsg.montecarlo.runner import run_study
     from warp_scsg.montecarlo.store import open_results
@@ -123,11 +123,7 @@ def main(argv: list[str] | None = None) -> None:
                 f"max |dST| {r['max_dST_vs_full']:.3f} top3 {r['top3_ST']}"
             )
     if a.out:
-        where = slug(res["card"] or res["cpu"])
-        path = Path(a.out) / f"sobol_convergence_{where}_{now:%Y-%m-%dT%H%M}.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(res, indent=1) + "\n")
-        print(f"wrote {path}")
+        write_result(res, a.out, "sobol_convergence", res["card"] or res["cpu"])
 
 
 if __name__ == "__main__":
