@@ -651,10 +651,10 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
             return stat_global(key, "inst")
         return f"s{stat_rows[ln].index(key)}"
 
-    def stat_groups(ln: int) -> list[list[str]]:
+    def stat_groups(ln: int) -> list[tuple[list[tuple], list[str]]]:
         """Lane ``ln``'s per-step updates of its mesh and load-sharing statistics, one
-        group of lines per mesh and per planetary stage."""
-        G: list[list[str]] = []
+        group per mesh and per planetary stage: (the statistics it updates, its lines)."""
+        G: list[tuple[list[tuple], list[str]]] = []
         meshes, stages = stat_jobs[ln]
         for m in meshes:
             B = [f"F = {force_expr(spec.el_mesh.index(m))}"]
@@ -667,24 +667,27 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
                 f"{back} = {contact_onset_expr(back, 'F')}",
                 f"{mn} = wp.min({mn}, F)",
             ]
-            G.append(B)
+            G.append(([("mesh", m, k) for k in range(MESH_STAT_ROWS)], B))
         for st_ in stages:
             fms = [force_expr(spec.el_mesh.index(6 + st_ * 8 + q)) for q in range(8)]
             G.append(
-                [
-                    re.sub(
-                        r"acc_lsc\[(\d+), inst\]",
-                        lambda mt, ln=ln: stat_ref(("lsc", int(mt.group(1))), ln),
-                        x,
-                    )
-                    for x in lsc_lines(spec, st_, fms, "inst")
-                ]
+                (
+                    [("lsc", r) for r in lsc_rows(st_)],
+                    [
+                        re.sub(
+                            r"acc_lsc\[(\d+), inst\]",
+                            lambda mt, ln=ln: stat_ref(("lsc", int(mt.group(1))), ln),
+                            x,
+                        )
+                        for x in lsc_lines(spec, st_, fms, "inst")
+                    ],
+                )
             )
         return G
 
     def stat_lines(ln: int) -> list[str]:
         """Lane ``ln``'s per-step updates of its statistics (:func:`stat_groups`)."""
-        return [x for g in stat_groups(ln) for x in g]
+        return [x for _, g in stat_groups(ln) for x in g]
 
     def col(ln: int) -> str:
         return "slot" if ln == 0 else f"slot + {WARP_SIZE * ln}"
@@ -1011,8 +1014,8 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
             a("    if active:")
             # each statistic is read just before its update and stored right after, so
             # that none stays live across another's (nor is copied out of the function)
-            for g in stat_groups(ln):
-                used = sorted({int(q) for x in g for q in re.findall(r"\bs(\d+)\b", x)})
+            for keys, g in stat_groups(ln):
+                used = [stat_rows[ln].index(key) for key in keys]
                 L.extend(f"        s{q} = TS[{q}, col]" for q in used)
                 L.extend("        " + x for x in g)
                 L.extend(f"        store_s(TS, {q}, col, s{q})" for q in used)
