@@ -70,6 +70,11 @@ RECORDED_LAYOUTS: dict[str, dict[str, Any]] = {
         "spread_excitation": True,
     },
 }
+#: knobs a file that names a layout must record as on for it to be today's form of that
+#: layout: ``default`` gained its native exchange stores (``native_exchange``) after the
+#: shipped model was first timed, and files that name ``default`` without it timed the
+#: kernel before them
+NAMED_LAYOUT_KNOBS: dict[str, tuple[str, ...]] = {"default": ("native_exchange",)}
 #: every knob a results file may record for a layout
 _KNOBS = (
     "lanes",
@@ -82,6 +87,7 @@ _KNOBS = (
     "lazy",
     "stats_shared",
     "stats_gather",
+    "native_exchange",
     "native_publish",
     "cache_excitation",
     "spread_excitation",
@@ -119,7 +125,11 @@ def layout_name(rec: dict[str, Any] | None) -> str | None:
         return None
     name = rec.get("name")
     if isinstance(name, str):
-        return name if name in RECORDED_LAYOUTS else None
+        if name not in RECORDED_LAYOUTS:
+            return None
+        if not all(rec.get(k) is True for k in NAMED_LAYOUT_KNOBS.get(name, ())):
+            return None  # an older form of the layout of that name
+        return name
     on = {k: rec[k] for k in _KNOBS if rec.get(k) not in (None, False, "contiguous")}
     for name, knobs in RECORDED_LAYOUTS.items():
         if on == knobs:

@@ -93,9 +93,10 @@ LANES = 4
 #: ``window_nvidia-h100-80gb-hbm3_2026-12-23T1942.json``) for 126 s
 #: (``precompile_amd-epyc_2026-12-23T2036.json``).
 LAYOUTS: dict[str, dict[str, bool]] = {
-    "default": {},
+    "default": {"native_exchange": True},
     "throughput": {
         "stats_shared": True,
+        "native_exchange": True,
         "native_publish": True,
         "cache_excitation": True,
         "spread_excitation": True,
@@ -103,7 +104,13 @@ LAYOUTS: dict[str, dict[str, bool]] = {
 }
 
 #: every knob a layout of :data:`LAYOUTS` may turn on
-_KNOBS = ("stats_shared", "native_publish", "cache_excitation", "spread_excitation")
+_KNOBS = (
+    "stats_shared",
+    "native_exchange",
+    "native_publish",
+    "cache_excitation",
+    "spread_excitation",
+)
 
 # rough work of each piece [FLOP], to balance the lanes
 _COST_MESH = 70.0
@@ -579,14 +586,20 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
     stored right after, with no barrier; the load sharing sits on the lanes with the
     fewest meshes (:func:`_stat_rows`), so that two blocks fit an SM. The same
     arithmetic, so the same numbers.
-    ``native_publish``: a thread's column of an exchange tile is written by a native
-    snippet, element ``(r, col)`` at the tile's compile-time row stride, then the block
-    barrier, instead of ``wp.tile_assign(T, wp.tile(v))``. Warp's assign maps register
-    ``r`` of thread ``tid`` to ``linear = tid + r * BLOCK`` and back to a coordinate by
-    division and remainder by the tile's shape; the compiler does not know ``tid <
-    BLOCK``, so it keeps a remainder by the tile size for every row, hoists the 37
-    resulting addresses out of the time loop and spills them (reloaded at every
-    exchange). The same stores, so the same numbers (:func:`_publish_lines`).
+    ``native_exchange``: a thread's column of the coordinate and force exchange tiles
+    (``T1``, ``TA``, ``T2``, written at every RK stage) is written by a native snippet,
+    element ``(r, col)`` at the tile's compile-time row stride, then the block barrier,
+    instead of ``wp.tile_assign(T, wp.tile(v))``. Warp's assign maps register ``r`` of
+    thread ``tid`` to ``linear = tid + r * BLOCK`` and back to a coordinate by division
+    and remainder by the tile's shape; the compiler does not know ``tid < BLOCK``, so it
+    keeps a remainder by the tile size for every row, hoists the resulting addresses out
+    of the time loop and spills them (reloaded at every exchange). The same stores, so
+    the same numbers (:func:`_publish_lines`).
+    ``native_publish``: every exchange tile written so, the excitation tiles (``TB``,
+    ``TR``) and the statistics tile's publish too. With all of them native NVVM's
+    optimiser takes about four times as long over the fused kernel (115 s against 36 s
+    for the sm_90 cubin on a 2-core CPU); the exchange tiles alone build in about the
+    default's time, which is why ``default`` has ``native_exchange`` only.
     ``cache_excitation``: the excitation of a lane's meshes, their stiffness k,
     transmission error e and its rate de (and the drum torque), depends on time and the
     instance's inputs only, and classical RK4 needs it at two new times a step: t + dt/2
@@ -608,6 +621,7 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
     knobs = layout_knobs(layout)
     stats_shared = knobs["stats_shared"]
     native_publish = knobs["native_publish"]
+    native_exchange = native_publish or knobs["native_exchange"]
     cache_excitation = knobs["cache_excitation"]
     if precision not in ("fp32", "fp64"):
         raise ValueError(f"precision must be 'fp32' or 'fp64', got {precision!r}")
@@ -716,7 +730,7 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
     def publish(tile: str, expr: str) -> str:
         """The statement that makes ``expr`` (a vector) this thread's column of
         ``tile`` and then waits at the block barrier."""
-        if native_publish:
+        if native_publish or (native_exchange and tile_kind[tile] in ("P", "F")):
             return f"publish_{tile_kind[tile]}({tile}, {expr}, tid)"
         return f"wp.tile_assign({tile}, wp.tile({expr}), offset=(0, 0))"
 
@@ -738,9 +752,10 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
     a("")
     if cache_excitation:
         L += _own_cell_store_lines("store_x", "wp.tile(dtype=REAL, shape=(NX, 32))")
-    if native_publish:
+    if native_exchange:
         L += _publish_lines("P", P1)
         L += _publish_lines("F", P2)
+    if native_publish:
         L += _publish_lines("B", n_base)
         if stats_shared:
             L += _publish_lines("S", n_stat)

@@ -205,7 +205,10 @@ class KernelLayout:
     def describe(self) -> dict[str, object]:
         """What runs: ``lanes``, ``name`` and the knobs of :data:`LAYOUTS` (all False for
         one thread per instance)."""
-        knobs = layout_knobs("default" if self.lanes == 1 else str(self.name))
+        if self.lanes == 1:
+            knobs = dict.fromkeys(layout_knobs("default"), False)
+        else:
+            knobs = layout_knobs(str(self.name))
         return {"lanes": self.lanes, "name": self.name, **knobs}
 
     def module_name(self, spec: KernelSpec, precision: str) -> str:

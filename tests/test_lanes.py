@@ -129,15 +129,16 @@ def test_layout_table_and_refusals(model):
     """One table says what each named layout turns on; the layout objects, the lane
     count and the generator refuse anything else, naming the choices."""
     spec = kernel_spec(model)
-    assert list(LAYOUTS) == ["default", "throughput"] and LAYOUTS["default"] == {}
+    assert list(LAYOUTS) == ["default", "throughput"]
+    assert LAYOUTS["default"] == {"native_exchange": True}
     from warp_scsg.simulate import LAYOUT_PRESETS
 
     assert LAYOUT_PRESETS is LAYOUTS
     assert cl.layout_knobs("throughput") == dict.fromkeys(cl._KNOBS, True)
-    assert not any(cl.layout_knobs("default").values())
+    assert [k for k, on in cl.layout_knobs("default").items() if on] == ["native_exchange"]
     assert KernelLayout(LANES).name == "default"
     one = KernelLayout(1)
-    assert one.describe() == {"lanes": 1, "name": "one-thread", **cl.layout_knobs("default")}
+    assert one.describe() == {"lanes": 1, "name": "one-thread", **dict.fromkeys(cl._KNOBS, False)}
     tp = KernelLayout(LANES, "throughput").describe()
     assert tp["lanes"] == 4 and tp["name"] == "throughput" and tp["cache_excitation"]
     names = {

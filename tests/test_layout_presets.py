@@ -31,12 +31,12 @@ device = "cpu"
 
 
 def test_presets_are_known_knobs():
-    assert LAYOUT_PRESETS["default"] == {}
+    assert LAYOUT_PRESETS["default"] == {"native_exchange": True}
     assert set(LAYOUT_PRESETS) == {"default", "throughput"}
     for name, knobs in LAYOUT_PRESETS.items():
         full = layout_knobs(name)  # a ValueError for a knob the generator does not know
         assert set(knobs) <= set(full) and all(full[k] == v for k, v in knobs.items()), name
-        # a layout turns knobs on, or it would be the default
+        # a layout names the knobs it turns on, and no others
         assert all(knobs.values()), name
 
 
@@ -74,7 +74,7 @@ def test_cpu_path_runs_one_thread_whatever_the_preset(params):
     a = warp_scsg.simulate(params, inputs, layout="throughput", **kw)
     b = warp_scsg.simulate(params, inputs, **kw)
     assert a.meta["lanes"] == 1 and a.meta["layout"]["name"] == "one-thread"
-    assert not a.meta["layout"]["stats_shared"] and not a.meta["layout"]["native_publish"]
+    assert not any(v for k, v in a.meta["layout"].items() if k not in ("lanes", "name"))
     for k in b.stats:
         np.testing.assert_array_equal(a.stats[k], b.stats[k], err_msg=k)
 

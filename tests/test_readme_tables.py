@@ -30,9 +30,11 @@ def test_the_committed_results_give_both_layouts_of_the_shipped_model() -> None:
     rows = readme_table.table_rows(
         ROOT / "benchmarks" / "results", readme_table.SHIPPED_MODEL_SINCE
     )
+    # the H100's default row timed the default before its native exchange stores
     assert [(r.card.split()[0], r.layout) for r in rows] == [
-        ("H100", "default"),
         ("H100", "throughput"),
+        ("H200", "default"),
+        ("H200", "throughput"),
     ]
     assert all(r.steps >= readme_table.settled_steps(2e-5) for r in rows)
     # every file, the earlier kernels' included: both layouts on both cards
@@ -112,6 +114,11 @@ def test_layouts_are_recognised_by_their_recorded_knobs() -> None:
     assert readme_table.layout_name({"lanes": 1, "balance": "contiguous"}) is None
     assert readme_table.layout_name({**DEFAULT, "variant": "4@noflush"}) is None
     assert readme_table.layout_name({"lanes": 4, "name": "throughput"}) == "throughput"
+    # a file that names the default without its native exchange stores timed an older form
+    assert readme_table.layout_name({"lanes": 4, "name": "default"}) is None
+    old_default = {"lanes": 4, "name": "default", "native_publish": False}
+    assert readme_table.layout_name(old_default) is None
+    assert readme_table.layout_name({**old_default, "native_exchange": True}) == "default"
     assert readme_table.layout_name(None) is None
 
 
@@ -290,7 +297,7 @@ def test_files_that_name_their_layout(tmp_path: Path) -> None:
     """Files written by today's benchmarks record a layout by its name (with its knobs)
     and a window row's ``settled``; both are read as they say."""
     card = "NVIDIA H200"
-    named = {"lanes": 4, "name": "default", "stats_shared": False, "native_publish": False}
+    named = {"lanes": 4, "name": "default", "stats_shared": False, "native_exchange": True}
     _run(tmp_path, "2027-01-05T1000", card, named, {1_000_000: 3.4e8})
     _window(
         tmp_path,
