@@ -88,10 +88,11 @@ LANES = 4
 #: the named forms of the lane kernel, smallest first (a device whose shared memory is
 #: too small for one falls back to the one before it): name -> the knobs it turns on
 #: (:func:`generate_lane_source`; a knob not named is off). "default" compiles fastest
-#: (31 s for its sm_90 cubin on a 2-core CPU); "throughput" runs +39 % on the shipped
-#: model (H100, fp32, N = 1e6, settled windows:
-#: ``window_nvidia-h100-80gb-hbm3_2026-12-23T1942.json``) for 126 s
-#: (``precompile_amd-epyc_2026-12-23T2036.json``).
+#: (31 s for its sm_90 cubin on a 2-core CPU, 149 s for "throughput":
+#: ``precompile_amd-epyc_2026-12-23T2349.json``); "throughput" runs +18 % on the shipped
+#: model in a window study with the statistics from mid-run and +37 % in full runs with
+#: them from step 0 (H200, fp32, N = 1e6: ``window_nvidia-h200_2026-12-23T2351.json``,
+#: ``throughput_nvidia-h200_2026-12-23T2327.json``, ``..T2354.json``).
 LAYOUTS: dict[str, dict[str, bool]] = {
     "default": {"native_exchange": True},
     "throughput": {
