@@ -1,12 +1,13 @@
 """Static look at the fused RK4 kernel's machine code, without a GPU.
 
-For each named layout (``warp_scsg.kernels.codegen_lanes.LAYOUTS``, or ``one-thread``)
-this has Warp write the kernel's PTX for sm_90, assembles it with ``ptxas -v`` (registers, stack and
-spill bytes; optionally at a register cap) and, where ``nvdisasm`` is on the PATH,
+For each named layout (``warp_scsg.kernels.codegen_lanes.LAYOUTS``, ``one-thread``, or a
+measurement form ``<layout>@<form>`` of :mod:`benchmarks.forms`) this has Warp write the
+kernel's PTX for sm_90, assembles it with ``ptxas -v`` (registers, stack and spill
+bytes; optionally at a register cap) and, where ``nvdisasm`` is on the PATH,
 disassembles the cubin and counts, inside the kernel's step loop and its RK stage loop,
-the local-memory (spill) and global-memory instructions, and the longest chain of
-global read-modify-writes that follow one another (a load, its store, the next load:
-each waits for the memory round trip of the one before).
+the local-memory (spill) and global-memory instructions, and the longest chain of global
+read-modify-writes that follow one another (a load, its store, the next load: each waits
+for the memory round trip of the one before).
 
     python -m benchmarks.sass_static --layouts default throughput --caps 0 168 \
         --out benchmarks/results
@@ -213,13 +214,10 @@ def main() -> None:
         print("nvdisasm is not on the PATH: ptxas figures only (see this module's docstring)")
 
     import warp_scsg as ws
-    from warp_scsg.kernels.rk4 import LAYOUTS, KernelLayout
+    from benchmarks.forms import layout_for
     from warp_scsg.simulate import get_model, kernel_spec
 
-    known = [*LAYOUTS, "one-thread"]
-    unknown = sorted(set(a.layouts) - set(known))
-    if unknown:
-        raise SystemExit(f"--layouts: unknown {unknown} (known: {known})")
+    layouts = {name: layout_for(name) for name in a.layouts}  # a SystemExit naming them
 
     spec = kernel_spec(get_model(ws.load_params()))
     ver = subprocess.run(["ptxas", "--version"], capture_output=True, text=True).stdout
@@ -232,7 +230,7 @@ def main() -> None:
         "variants": [],
     }
     for name in a.layouts:
-        layout = KernelLayout(1) if name == "one-thread" else KernelLayout(4, name)
+        layout = layouts[name]
         row: dict[str, Any] = {"layout": layout.describe(), "builds": []}
         with tempfile.TemporaryDirectory() as tmp:
             ptx = ptx_for(layout, spec, a.precision, Path(tmp))

@@ -1,13 +1,14 @@
 """Rate of the fused RK4 kernel's named layouts over timed windows, on one card.
 
-For each layout (a name of ``warp_scsg.kernels.codegen_lanes.LAYOUTS``, or
-``one-thread``) this checks the statistics against the first layout's on the same
-random instances, then times one launch of each step count from t = 0 at fixed N, with
-the statistics on from step 0 (as a study runs), on from half-way, and off, so that a
-dependence of the rate on the simulated span is seen rather than guessed. The default
-window is the settled one (``benchmarks.throughput.settled_steps``: three periods of the
-slowest mesh, in which every instance flushes the load sharing of both planetary
-stages); shorter windows favour the layouts whose statistics cost more.
+For each layout (a name of ``warp_scsg.kernels.codegen_lanes.LAYOUTS``, ``one-thread``,
+or a measurement form ``<layout>@<form>`` of :mod:`benchmarks.forms`) this checks the
+statistics against the first layout's on the same random instances, then times one
+launch of each step count from t = 0 at fixed N, with the statistics on from step 0 (as
+a study runs), on from half-way, and off, so that a dependence of the rate on the
+simulated span is seen rather than guessed. The default window is the settled one
+(``benchmarks.throughput.settled_steps``: three periods of the slowest mesh, in which
+every instance flushes the load sharing of both planetary stages); shorter windows
+favour the layouts whose statistics cost more.
 
     python -m benchmarks.window --out benchmarks/results --layouts default throughput \
         --sizes 3e5,1e6
@@ -29,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.forms import layout_for
 from benchmarks.throughput import _pool, _tile, environment, settled_steps, slug
 
 #: the name of the one-thread kernel among ``--layouts``
@@ -78,14 +80,11 @@ def save_stamped(res: dict[str, Any], out: str, prefix: str = "window") -> Path 
 
 def integrator(name: str, spec: Any, device: str) -> Any:
     """The fp32 ``BatchedRK4`` of the named layout (``one-thread``: one thread per
-    instance); a SystemExit naming the choices for another name."""
-    from warp_scsg.kernels.rk4 import LAYOUTS, BatchedRK4
+    instance; ``<layout>@<form>``: a measurement form of :mod:`benchmarks.forms`); a
+    SystemExit naming the choices for another name."""
+    from warp_scsg.kernels.rk4 import BatchedRK4
 
-    if name == ONE_THREAD:
-        return BatchedRK4(spec, "fp32", device, lanes=1)
-    if name not in LAYOUTS:
-        raise SystemExit(f"unknown layout {name!r} (known: {[*LAYOUTS, ONE_THREAD]})")
-    return BatchedRK4(spec, "fp32", device, lanes=4, layout=name)
+    return BatchedRK4(spec, "fp32", device, layout=layout_for(name))
 
 
 def timed(

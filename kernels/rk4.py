@@ -238,7 +238,7 @@ def fit_layout(
     """``layout`` if its tiles fit ``limit`` bytes of shared memory a block (None: no
     limit, the CPU), else the first smaller form that does: the named layouts before it
     in :data:`LAYOUTS` (throughput -> default), then one thread per instance (no tiles)."""
-    if limit is None or layout.lanes == 1:
+    if limit is None or layout.lanes == 1 or layout.shared_bytes(spec, precision) <= limit:
         return layout
     names = list(LAYOUTS)
     smaller = names[: names.index(str(layout.name)) + 1][::-1]
@@ -330,7 +330,9 @@ class BatchedRK4:
     the CPU the lane layout runs as cooperative fibers (``warp.config.enable_cpu_blocks``),
     for testing. Where a CUDA device's shared memory a block is too small for the
     layout's tiles, the next smaller form runs (:func:`fit_layout`), with one
-    RuntimeWarning; :attr:`layout` is what runs.
+    RuntimeWarning; :attr:`layout` is what runs. ``layout`` may also be a
+    :class:`KernelLayout` itself, whose ``source`` and ``module_name`` a subclass may
+    override (the benchmarks' measurement forms, ``benchmarks/forms.py``).
     """
 
     def __init__(
@@ -339,9 +341,15 @@ class BatchedRK4:
         precision: str = "fp32",
         device: str = "auto",
         lanes: int | None = None,
-        layout: str = "default",
+        layout: str | KernelLayout = "default",
     ):
-        layout_knobs(layout)  # a ValueError naming the layouts
+        if isinstance(layout, KernelLayout):
+            # a layout object (the benchmarks' measurement forms are subclasses)
+            if lanes is not None and check_lanes(lanes) != layout.lanes:
+                raise ValueError(f"lanes={lanes} disagrees with the layout's {layout.lanes}")
+            lanes = layout.lanes
+        else:
+            layout_knobs(layout)  # a ValueError naming the layouts
         device = resolve_device(device)
         if lanes is None:
             lanes = DEFAULT_LANES["cuda" if device.startswith("cuda") else "cpu"]
@@ -351,7 +359,10 @@ class BatchedRK4:
         self.device = device
         self.wp = _wp()
         t0 = time.perf_counter()
-        asked = KernelLayout(lanes, layout if lanes > 1 else None)
+        if isinstance(layout, KernelLayout):
+            asked = layout
+        else:
+            asked = KernelLayout(lanes, layout if lanes > 1 else None)
         limit = None
         if device.startswith("cuda") and lanes > 1:
             # the opt-in maximum a block may have, less Warp's static shared memory
@@ -360,7 +371,7 @@ class BatchedRK4:
         self.layout = fit_layout(spec, precision, asked, limit)
         if self.layout != asked:
             warnings.warn(
-                f"{device}: the {lanes}-lane {layout!r} layout needs "
+                f"{device}: the {lanes}-lane {asked.name!r} layout needs "
                 f"{asked.shared_bytes(spec, precision)} B of shared memory a block and the "
                 f"device allows {limit} B; running "
                 + (
