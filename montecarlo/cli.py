@@ -336,7 +336,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
         "--layout",
         choices=tuple(LAYOUT_PRESETS),
         help="GPU kernel layout (default: the study's simulation.layout): 'throughput' "
-        "compiles for minutes, not seconds, and runs about 22 %% faster on the shipped "
+        "compiles for minutes, not seconds, and runs 18-37 %% faster on the shipped "
         "model (docs/gpu.md)",
     )
     p.add_argument(
