@@ -1,8 +1,8 @@
 """Compile the CUDA kernels ahead of time into the kernel cache, without a GPU.
 
 NVRTC builds the kernel on the CPU of whatever machine first loads it (31 s for the
-default layout, 126 s for "throughput" on a 2-core AMD EPYC:
-``benchmarks/results/precompile_amd-epyc_2026-12-23T2036.json``). This builds them for a CUDA
+default layout, 149 s for "throughput" on a 2-core AMD EPYC:
+``benchmarks/results/precompile_amd-epyc_2026-12-23T2349.json``). This builds them for a CUDA
 architecture here, into the cache a GPU machine then reads:
 
     WARP_SCSG_KERNEL_CACHE=/path/to/cache python -m benchmarks.precompile [--arch 90]

@@ -123,6 +123,8 @@ def layout_name(rec: dict[str, Any] | None) -> str | None:
         return None
     if "@" in str(rec.get("variant", "")) or "@" in str(rec.get("label", "")):
         return None
+    if rec.get("form"):
+        return None  # a measurement form (benchmarks.forms), not the layout
     name = rec.get("name")
     if isinstance(name, str):
         if name not in RECORDED_LAYOUTS:

@@ -377,7 +377,7 @@ def _publish_lines(kind: str, rows: int) -> list[str]:
     ``rows`` rows, then the block barrier, as ``wp.tile_assign(T, wp.tile(v))`` does
     for the thread of column ``col``; the element's offset is the tile layout's
     compile-time ``index_from_coord``, so no per-row address stays live
-    (``native_publish``)."""
+    (``native_exchange``, ``native_publish``)."""
     body = [f"T.data(wp::tile_coord({r}, col)) = v[{r}];" for r in range(rows)]
     return [
         f'PUBLISH_{kind} = """',
@@ -598,9 +598,10 @@ def generate_lane_source(spec: KernelSpec, precision: str, layout: str = "defaul
     the same numbers (:func:`_publish_lines`).
     ``native_publish``: every exchange tile written so, the excitation tiles (``TB``,
     ``TR``) and the statistics tile's publish too. With all of them native NVVM's
-    optimiser takes about four times as long over the fused kernel (115 s against 36 s
-    for the sm_90 cubin on a 2-core CPU); the exchange tiles alone build in about the
-    default's time, which is why ``default`` has ``native_exchange`` only.
+    optimiser takes about three times as long over the fused kernel (115.6 s against
+    40.2 s with the exchange tiles alone and 33.7 s with none, for the sm_90 cubin on a
+    2-core CPU: ``compile_forms_amd-epyc_2026-12-23.json``), which is why ``default``
+    has ``native_exchange`` only.
     ``cache_excitation``: the excitation of a lane's meshes, their stiffness k,
     transmission error e and its rate de (and the drum torque), depends on time and the
     instance's inputs only, and classical RK4 needs it at two new times a step: t + dt/2

@@ -237,9 +237,17 @@ def fit_layout(
 ) -> KernelLayout:
     """``layout`` if its tiles fit ``limit`` bytes of shared memory a block (None: no
     limit, the CPU), else the first smaller form that does: the named layouts before it
-    in :data:`LAYOUTS` (throughput -> default), then one thread per instance (no tiles)."""
+    in :data:`LAYOUTS` (throughput -> default), then one thread per instance (no tiles).
+    A subclass of :class:`KernelLayout` that does not fit is a ValueError."""
     if limit is None or layout.lanes == 1 or layout.shared_bytes(spec, precision) <= limit:
         return layout
+    if type(layout) is not KernelLayout:
+        # a subclass generates another source: running a named form instead would time
+        # or compute something else under its name
+        raise ValueError(
+            f"{layout!r} needs {layout.shared_bytes(spec, precision)} B of shared memory a "
+            f"block and the device allows {limit} B"
+        )
     names = list(LAYOUTS)
     smaller = names[: names.index(str(layout.name)) + 1][::-1]
     for name in smaller:
@@ -331,8 +339,9 @@ class BatchedRK4:
     for testing. Where a CUDA device's shared memory a block is too small for the
     layout's tiles, the next smaller form runs (:func:`fit_layout`), with one
     RuntimeWarning; :attr:`layout` is what runs. ``layout`` may also be a
-    :class:`KernelLayout` itself, whose ``source`` and ``module_name`` a subclass may
-    override (the benchmarks' measurement forms, ``benchmarks/forms.py``).
+    :class:`KernelLayout` itself, whose lane count then runs (``lanes`` None or the
+    same) and whose ``source`` and ``module_name`` a subclass may override (the
+    benchmarks' measurement forms, ``benchmarks/forms.py``).
     """
 
     def __init__(

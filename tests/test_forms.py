@@ -72,9 +72,21 @@ def test_a_form_runs_as_itself_where_it_fits(spec):
     form = FormLayout(LANES, "throughput", "lnc")
     assert fit_layout(spec, "fp32", form, None) is form
     assert fit_layout(spec, "fp32", form, form.shared_bytes(spec, "fp32")) is form
-    # too little shared memory: the smaller named form runs (and records no form)
-    smaller = fit_layout(spec, "fp32", form, form.shared_bytes(spec, "fp32") - 1)
-    assert type(smaller) is KernelLayout and smaller.name == "default"
+    # too little shared memory: a form does not silently become another kernel
+    with pytest.raises(ValueError, match="shared memory"):
+        fit_layout(spec, "fp32", form, form.shared_bytes(spec, "fp32") - 1)
+    plain = KernelLayout(LANES, "throughput")
+    smaller = fit_layout(spec, "fp32", plain, plain.shared_bytes(spec, "fp32") - 1)
+    assert smaller == KernelLayout(LANES, "default")
+
+
+def test_the_readme_table_leaves_forms_out():
+    from benchmarks import readme_table
+
+    rec = FormLayout(LANES, "default", "np").describe()
+    assert readme_table.layout_name({**rec, "variant": "default@np"}) is None
+    assert readme_table.layout_name(rec) is None  # the form's record alone says so
+    assert readme_table.layout_name(KernelLayout(LANES, "default").describe()) == "default"
 
 
 def test_the_integrator_takes_a_layout_object_and_refuses_other_lanes(spec):

@@ -57,15 +57,16 @@ __all__ = [
 #:
 #: - "default": native stores of the coordinate and force exchange tiles; NVRTC compiles
 #:   it in 31 s on a 2-core CPU (benchmarks/results/precompile_amd-epyc_2026-12-23T2349.json),
-#:   which keeps a cold 10,000-instance study inside a minute; on the shipped model
+#:   which kept a cold 10,000-instance study inside a minute on the linear-law model
+#:   (~48 s on an H200; not timed on the shipped model); on the shipped model
 #:   2.63e8 instance-steps/s on an H200 (fp32, N = 1e6, 5090-step windows, statistics
 #:   from mid-run: window_nvidia-h200_2026-12-23T2351.json), 2.51e8 from step 0 in a
 #:   full throughput run (throughput_nvidia-h200_2026-12-23T2354.json);
 #: - "throughput": the statistics in a shared tile (every statistic of the meshes and
 #:   the load sharing, updated in place), every exchange tile stored natively, and the
 #:   excitation cached once a step and spread over the lanes, for 149 s of NVRTC on a
-#:   2-core CPU (148-300 s on the GPU hosts). On the shipped model 3.11e8 in the same
-#:   window study, and 3.45e8 from step 0 in a full throughput run
+#:   2-core CPU (148-201 s on the GPU hosts, linear-law model). On the shipped model
+#:   3.11e8 in the same window study, and 3.45e8 from step 0 in a full throughput run
 #:   (throughput_nvidia-h200_2026-12-23T2327.json).
 LAYOUT_PRESETS: dict[str, dict[str, bool]] = _LAYOUTS
 
