@@ -17,7 +17,6 @@ it has one, and the change against the first tree.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
 import os
 import platform
@@ -76,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="benchmarks/results")
     a = ap.parse_args(argv)
     from benchmarks.cpu_peers import dist_versions, write_result
-    from benchmarks.main_job import _cpu_name
+    from benchmarks.main_job import result_header
 
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -120,11 +119,10 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         r["change_vs_first"] = r["instance_steps_per_s"] / rows[0]["instance_steps_per_s"] - 1
     res = {
-        "what": "the Warp CPU kernel's rate (fp32, one thread, fresh worker processes) "
-        "in several source trees of the package",
-        "date": _dt.datetime.now(_dt.UTC).isoformat(),
-        "cpu": _cpu_name(),
-        "cores": os.cpu_count(),
+        **result_header(
+            "the Warp CPU kernel's rate (fp32, one thread, fresh worker processes) "
+            "in several source trees of the package"
+        ),
         "n": a.n,
         "workers": a.workers,
         "duration_s": a.duration,

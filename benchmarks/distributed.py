@@ -17,9 +17,7 @@ every per-instance result equals the plain run's bit for bit. Writes
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
-import os
 import platform
 import tempfile
 import time
@@ -53,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     from distributed import LocalCluster
 
     from benchmarks.cpu_peers import dist_versions, write_result
-    from benchmarks.main_job import _card, _cpu_name
+    from benchmarks.main_job import _card, result_header
     from warp_scsg.montecarlo.runner import run_study
     from warp_scsg.montecarlo.store import open_results
     from warp_scsg.montecarlo.study import default_study_text, loads_study
@@ -116,10 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         if one is not None:
             r["efficiency_vs_one_worker"] = one / (r["wall_s"] * r["workers"])
     res = {
-        "what": "the default study through a Dask LocalCluster against the plain runner",
-        "date": _dt.datetime.now(_dt.UTC).isoformat(),
-        "cpu": _cpu_name(),
-        "cores": os.cpu_count(),
+        **result_header("the default study through a Dask LocalCluster against the plain runner"),
         "card": _card() if a.device.startswith("cuda") else None,
         "device": a.device,
         "instances": n,

@@ -60,6 +60,17 @@ def _cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
+def result_header(what: str) -> dict[str, Any]:
+    """The first fields of a benchmark's result: ``what`` it measured, the ``date`` (ISO,
+    UTC), this host's ``cpu`` and its ``cores``."""
+    return {
+        "what": what,
+        "date": _dt.datetime.now(_dt.UTC).isoformat(),
+        "cpu": _cpu_name(),
+        "cores": os.cpu_count(),
+    }
+
+
 def _card() -> str | None:
     try:
         r = subprocess.run(
@@ -120,10 +131,9 @@ def main(argv: list[str] | None = None) -> int:
             _timed([*scsg, "report", "study0", "--out", "report"], env, work) if a.report else None
         )
     res: dict[str, Any] = {
-        "what": "the README's main job: scsg study run (embedded default study) + scsg report",
-        "date": _dt.datetime.now(_dt.UTC).isoformat(),
-        "cpu": _cpu_name(),
-        "cores": os.cpu_count(),
+        **result_header(
+            "the README's main job: scsg study run (embedded default study) + scsg report"
+        ),
         "card": card,
         "device": a.device or "study default",
         "instances_per_point": a.instances or "study default",

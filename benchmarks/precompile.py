@@ -17,7 +17,6 @@ cache held none of the modules (a cached module takes well under a second).
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import os
 import platform
 import time
@@ -52,14 +51,13 @@ def main(argv: list[str] | None = None) -> None:
             )
     if a.out:
         from benchmarks.cpu_peers import dist_versions, write_result
-        from benchmarks.main_job import _cpu_name
+        from benchmarks.main_job import result_header
 
         res = {
-            "what": "ahead-of-time build of the CUDA kernel modules (NVRTC, then the cubin) "
-            "on this CPU, one after another",
-            "date": _dt.datetime.now(_dt.UTC).isoformat(),
-            "cpu": _cpu_name(),
-            "cores": os.cpu_count(),
+            **result_header(
+                "ahead-of-time build of the CUDA kernel modules (NVRTC, then the cubin) "
+                "on this CPU, one after another"
+            ),
             "arch": a.arch,
             "params": a.params or "shipped",
             "versions": {"python": platform.python_version(), **dist_versions(("warp-lang",))},

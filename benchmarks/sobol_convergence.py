@@ -16,9 +16,7 @@ the full run's. Writes ``sobol_convergence_<cpu or card>_<date>THHMM.json``.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
-import os
 import platform
 import tempfile
 import time
@@ -47,7 +45,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"--base: a power of 2 of at least 32, got {a.base}")
 
     from benchmarks.cpu_peers import dist_versions, write_result
-    from benchmarks.main_job import _card, _cpu_name
+    from benchmarks.main_job import _card, result_header
     from warp_scsg.montecarlo.runner import run_study
     from warp_scsg.montecarlo.store import open_results
     from warp_scsg.montecarlo.study import load_study, preset_study_path
@@ -98,12 +96,8 @@ def main(argv: list[str] | None = None) -> None:
                     "resolved_ST": sum(e["ST_resolved"] for e in mine.values()),
                 }
             )
-    now = _dt.datetime.now(_dt.UTC)
     res = {
-        "what": "Sobol indices of the default tolerance groups on nested Saltelli designs",
-        "date": now.isoformat(),
-        "cpu": _cpu_name(),
-        "cores": os.cpu_count(),
+        **result_header("Sobol indices of the default tolerance groups on nested Saltelli designs"),
         "card": _card() if a.device.startswith("cuda") else None,
         "device": a.device,
         "python": platform.python_version(),

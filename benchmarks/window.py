@@ -33,9 +33,6 @@ import numpy as np
 from benchmarks.forms import layout_for
 from benchmarks.throughput import _pool, _tile, environment, settled_steps, slug
 
-#: the name of the one-thread kernel among ``--layouts``
-ONE_THREAD = "one-thread"
-
 #: accumulators compared between layouts (relative to their scale over the instances)
 _STATS = ("acc_mesh", "acc_scalar", "acc_lsc", "state")
 
