@@ -148,7 +148,109 @@ def sync_tree(root: Path) -> None:
 
 
 def to_zarr(ds: Any, path: Path) -> None:
-    """Write a Dataset as a Zarr store in one zip file (one file to hash and sync)."""
+    """Write a Dataset as a Zarr (format 2) store in one zip file (one file to hash and
+    sync).
+
+    A Dataset of plain numeric or fixed-width string variables is written here, one
+    Blosc-compressed chunk per array, from the variables and attributes xarray's own
+    Zarr encoding gives. zarr-python's writer spends several milliseconds an array in
+    its async machinery, which a batch of some fifty arrays pays on every write; the
+    store reads back through xarray and zarr unchanged. Anything else (object or time
+    dtypes, empty dimensions, attributes JSON cannot hold, a missing codec) goes
+    through ``Dataset.to_zarr``."""
+    try:
+        members = _zarr_v2_members(ds)
+    except _NotPlain:
+        members = None
+    if members is None:
+        _xarray_to_zarr(ds, path)
+        return
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for name, data in members:
+            zf.writestr(name, data)
+
+
+class _NotPlain(Exception):
+    """A Dataset the direct writer does not take (:func:`to_zarr` falls back)."""
+
+
+#: the chunk codec, as zarr-python writes it for a format-2 array by default
+_BLOSC = {"id": "blosc", "cname": "lz4", "clevel": 5, "shuffle": 1, "blocksize": 0}
+
+
+def _zarr_v2_members(ds: Any) -> list[tuple[str, bytes]]:
+    """The files of the Zarr format-2 store of ``ds`` (name, bytes), one chunk an array.
+
+    The variables and attributes are the ones xarray's Zarr backend writes (its CF
+    coordinate and variable encoding); raises :class:`_NotPlain` for what this writer
+    does not take."""
+    import math
+
+    import numpy as np
+
+    try:
+        import numcodecs
+        from xarray import conventions
+        from xarray.backends.zarr import encode_zarr_attr_value, encode_zarr_variable
+    except ImportError as exc:
+        raise _NotPlain(str(exc)) from exc
+
+    def dumps(obj: Any) -> bytes:
+        try:
+            return json.dumps(obj, indent=2, allow_nan=False).encode()
+        except (TypeError, ValueError) as exc:
+            raise _NotPlain(str(exc)) from exc
+
+    def attrs_of(raw: Any) -> dict[str, Any]:
+        return {str(k): encode_zarr_attr_value(v) for k, v in raw.items()}
+
+    def fill_json(value: Any, dtype: Any) -> Any:
+        if value is None:
+            return None
+        v = np.asarray(value, dtype=dtype).item()
+        if isinstance(v, float) and not math.isfinite(v):
+            return "NaN" if math.isnan(v) else ("Infinity" if v > 0 else "-Infinity")
+        if isinstance(v, (bool, int, float)):
+            return v
+        raise _NotPlain(f"fill value {value!r}")
+
+    if any(v.encoding for v in ds.variables.values()):
+        raise _NotPlain("a variable carries an encoding")
+    variables, global_attrs = conventions.encode_dataset_coordinates(ds)
+    blosc = numcodecs.get_codec(dict(_BLOSC))
+    out = [(".zgroup", dumps({"zarr_format": 2})), (".zattrs", dumps(attrs_of(global_attrs)))]
+    for name, var in variables.items():
+        if not isinstance(name, str) or "/" in name or name.startswith("."):
+            raise _NotPlain(f"variable name {name!r}")
+        enc = encode_zarr_variable(var, name=name, zarr_format=2)
+        data = np.asarray(enc.values, order="C")  # (ascontiguousarray makes 0-d 1-d)
+        if data.dtype.kind not in "biufU" or 0 in data.shape:
+            raise _NotPlain(f"{name}: dtype {data.dtype}, shape {data.shape}")
+        attrs = attrs_of(enc.attrs)
+        fill = fill_json(attrs.pop("_FillValue", None), data.dtype)
+        attrs["_ARRAY_DIMENSIONS"] = [str(d) for d in enc.dims]
+        meta = {
+            "shape": list(data.shape),
+            "chunks": list(data.shape),
+            "dtype": data.dtype.str,
+            "fill_value": fill,
+            "order": "C",
+            "filters": None,
+            "dimension_separator": ".",
+            "compressor": dict(_BLOSC),
+            "zarr_format": 2,
+        }
+        out.append((f"{name}/.zarray", dumps(meta)))
+        out.append((f"{name}/.zattrs", dumps(attrs)))
+        key = ".".join("0" for _ in data.shape) or "0"
+        out.append((f"{name}/{key}", bytes(blosc.encode(data))))
+    return out
+
+
+def _xarray_to_zarr(ds: Any, path: Path) -> None:
+    """``Dataset.to_zarr`` into one zip file."""
     from zarr.storage import ZipStore
 
     with warnings.catch_warnings():

@@ -471,3 +471,21 @@ def test_instances_prepared_on_threads_equal_one_call(monkeypatch):
             a, b = getattr(whole, f.name), getattr(threaded, f.name)
             assert a.shape == b.shape and a.dtype == b.dtype, f.name
             assert a.tobytes() == b.tobytes(), f.name
+
+
+def test_store_files_read_back_as_xarrays_writer_would_write(base_store, tmp_path):
+    """Every file of a real store (batches, histories, reference) rewritten by xarray's
+    own Zarr writer reads back identical to the store's (montecarlo/store_files.py)."""
+    import xarray as xr
+
+    from warp_scsg.montecarlo.store_files import _xarray_to_zarr, open_zarr
+
+    files = sorted(base_store.rglob("*.zarr.zip"))
+    kinds = {f.name for f in files} | {f.parent.parent.name for f in files}
+    assert {"data.zarr.zip", "history.zarr.zip", "reference"} <= kinds
+    for k, f in enumerate(files):
+        ds = open_zarr(f)
+        for v in ds.variables.values():
+            v.encoding = {}
+        _xarray_to_zarr(ds, tmp_path / f"{k}.zarr.zip")
+        xr.testing.assert_identical(open_zarr(tmp_path / f"{k}.zarr.zip"), ds)
