@@ -3,8 +3,9 @@ rate with parts of its memory traffic taken away.
 
 - :func:`ceilings`: the bandwidth of a large device-to-device copy and the fp32
   arithmetic peak of an FMA-chain kernel, both measured on the card at hand;
-- :func:`occupancy`: an sm_90 SM's theoretical occupancy from a kernel's registers and
-  shared memory, and the local memory its resident threads hold;
+- :func:`occupancy` (``warp_scsg.kernels.rk4``'s): an sm_90 SM's theoretical occupancy
+  from a kernel's registers and shared memory, and the local memory its resident
+  threads hold;
 - :func:`kernel_properties`: the hot kernel's registers and local memory (CUDA only)
   with that occupancy;
 - :func:`bound_evidence`: the rate at one N with the statistics off and with every input
@@ -23,17 +24,9 @@ from typing import Any
 import numpy as np
 
 from benchmarks.warp_rate import warp_rate
-from warp_scsg.kernels.rk4 import _wp
+from warp_scsg.kernels.rk4 import _BLOCK_DIM, _SM_THREADS, _wp, occupancy
 
 __all__ = ["achieved", "bound_evidence", "ceilings", "kernel_properties", "occupancy"]
-
-# H100 (sm_90) per-SM limits, used for the occupancy estimate
-_SM_REGS = 65536
-_SM_THREADS = 2048
-_SM_BLOCKS = 32
-_SM_SMEM = 228 * 1024  # shared memory a SM can give its blocks [B]
-_REG_ALLOC_UNIT = 256  # registers per warp allocation granule
-_BLOCK_DIM = 256  # Warp's default block size
 
 
 @functools.lru_cache(maxsize=1)
@@ -120,31 +113,6 @@ def ceilings(device: str) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------ Warp kernel
-def occupancy(
-    registers: int, local_bytes: int, block_dim: int = _BLOCK_DIM, shared_bytes: int = 0
-) -> dict[str, Any]:
-    """Theoretical occupancy of an sm_90 SM from the register count and the shared
-    memory a block uses [B] (228 KB a SM, 1 KB of it reserved per block)."""
-    warps_per_block = math.ceil(block_dim / 32)
-    regs_per_warp = math.ceil(max(registers, 1) * 32 / _REG_ALLOC_UNIT) * _REG_ALLOC_UNIT
-    blocks_regs = _SM_REGS // (regs_per_warp * warps_per_block)
-    blocks_smem = _SM_SMEM // (shared_bytes + 1024) if shared_bytes else _SM_BLOCKS
-    blocks = min(blocks_regs, blocks_smem, _SM_THREADS // block_dim, _SM_BLOCKS)
-    threads = blocks * block_dim
-    return {
-        "block_dim": block_dim,
-        "shared_bytes_per_block": shared_bytes,
-        "blocks_per_sm_by_registers": blocks_regs,
-        "blocks_per_sm_by_shared": blocks_smem,
-        "blocks_per_sm": blocks,
-        "threads_per_sm": threads,
-        "occupancy": threads / _SM_THREADS,
-        "local_bytes_resident_per_sm": threads * local_bytes,
-        "note": "H100 SM: 65536 registers, 2048 threads, 256 KB L1/shared; the local "
-        "memory of the resident threads beyond what L1 holds goes to L2/DRAM",
-    }
-
-
 def kernel_properties(integ: Any, device: str) -> dict[str, Any]:
     """Warp's CUDA properties of the loaded kernel ``integ`` (a ``BatchedRK4``) on
     ``device``: registers, local memory per thread, ..., with the occupancy they allow

@@ -10,10 +10,12 @@ unless histories are asked for.
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 import re
 import sys
 import tempfile
+import threading
 import time
 import types
 import warnings
@@ -56,9 +58,49 @@ __all__ = [
     "VARIANTS",
     "check_lanes",
     "fit_layout",
+    "occupancy",
 ]
 
 _MODULES: dict[tuple[str, str], object] = {}
+#: one thread of a process generates, imports and loads a kernel module at a time (a
+#: caller may load a kernel on a helper thread while another thread needs it)
+_LOAD_LOCK = threading.RLock()
+
+#: an sm_90 SM (H100, H200): registers, resident threads and blocks, the shared memory it
+#: gives its blocks [B], the register allocation granule a warp, Warp's default block
+_SM_REGS = 65536
+_SM_THREADS = 2048
+_SM_BLOCKS = 32
+_SM_SMEM = 228 * 1024
+_REG_ALLOC_UNIT = 256
+_BLOCK_DIM = 256
+
+
+def occupancy(
+    registers: int, local_bytes: int, block_dim: int = _BLOCK_DIM, shared_bytes: int = 0
+) -> dict[str, object]:
+    """Theoretical occupancy of an sm_90 SM from a kernel's register count, its local
+    memory a thread [B] and the shared memory a block uses [B] (228 KB a SM, 1 KB of it
+    reserved per block)."""
+    warps_per_block = math.ceil(block_dim / 32)
+    regs_per_warp = math.ceil(max(registers, 1) * 32 / _REG_ALLOC_UNIT) * _REG_ALLOC_UNIT
+    blocks_regs = _SM_REGS // (regs_per_warp * warps_per_block)
+    blocks_smem = _SM_SMEM // (shared_bytes + 1024) if shared_bytes else _SM_BLOCKS
+    blocks = min(blocks_regs, blocks_smem, _SM_THREADS // block_dim, _SM_BLOCKS)
+    threads = blocks * block_dim
+    return {
+        "block_dim": block_dim,
+        "shared_bytes_per_block": shared_bytes,
+        "blocks_per_sm_by_registers": blocks_regs,
+        "blocks_per_sm_by_shared": blocks_smem,
+        "blocks_per_sm": blocks,
+        "threads_per_sm": threads,
+        "occupancy": threads / _SM_THREADS,
+        "local_bytes_resident_per_sm": threads * local_bytes,
+        "note": "H100 SM: 65536 registers, 2048 threads, 256 KB L1/shared; the local "
+        "memory of the resident threads beyond what L1 holds goes to L2/DRAM",
+    }
+
 
 #: threads per instance where the caller does not say: on a GPU the 4-lane layout
 #: (faster than one thread per instance, and than 2 or 8 lanes: docs/performance.md);
@@ -326,15 +368,31 @@ class BatchedRK4:
                 stacklevel=2,
             )
         self.lanes = self.layout.lanes
-        self.module = _load_module(spec, precision, self.layout)
         # the block the launches use: Warp builds a module for each block size (on the
         # CPU, without it, for one thread a block, which no lane launch uses)
         block = WARP_SIZE * self.lanes if self.lanes > 1 else None
         lock = _BuildLock(self.layout.module_name(spec, precision), self.device)
-        with self._cpu_blocks(), lock:
-            self.wp.load_module(self.module, device=self.device, block_dim=block)
+        with _LOAD_LOCK:
+            self.module = _load_module(spec, precision, self.layout)
+            with self._cpu_blocks(), lock:
+                self.wp.load_module(self.module, device=self.device, block_dim=block)
         self.compile_seconds = time.perf_counter() - t0
         self.real = np.float32 if precision == "fp32" else np.float64
+
+    def instances_per_wave(self) -> int | None:
+        """Instances the device runs at once [-]: its SMs x the blocks of this kernel an
+        SM holds (from its registers and shared memory, :func:`occupancy`) x the
+        instances a block. A launch of more runs in waves, the last one part-full and
+        nearly as long as a full one. None on the CPU."""
+        if not self.device.startswith("cuda"):
+            return None
+        props = self.wp.get_cuda_kernel_properties(self.module.integrate, self.device)
+        block = WARP_SIZE * self.lanes if self.lanes > 1 else _BLOCK_DIM
+        shared = self.layout.shared_bytes(self.spec, self.precision) if self.lanes > 1 else 0
+        occ = occupancy(int(props.get("register_count", 0)), 0, block, shared)
+        per_block = WARP_SIZE if self.lanes > 1 else _BLOCK_DIM
+        sms = max(int(self.wp.get_device(self.device).sm_count), 1)
+        return sms * max(int(occ["blocks_per_sm"]), 1) * per_block
 
     def _cpu_blocks(self) -> _CpuBlocks:
         return _CpuBlocks(self.lanes > 1 and self.device == "cpu")

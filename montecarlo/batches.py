@@ -50,6 +50,8 @@ MAX_GPU_BATCH = 65_536
 #: Rough device memory per instance of the fp32 kernel [bytes] (states, inputs,
 #: accumulators, with margin); used to size GPU batches.
 BYTES_PER_INSTANCE = 16_384
+#: threads that write the batches of one launch side by side
+WRITE_THREADS = 4
 
 
 class StudyFailed(RuntimeError):
@@ -340,11 +342,11 @@ class Batches:
             if reference is not None and ref_stats is not None:
                 run_s = float(meta.get("run_seconds", 0.0)) * reference.n / n_all
                 store.write_reference(reference.dataset(ref_stats, device, precision, run_s))
-            out = []
-            pos = 0
-            for a, b in ranges:
-                sl = slice(pos, pos + (b - a))
-                pos += b - a
+            starts = np.cumsum([0] + [b - a for a, b in ranges])
+
+            def one(k: int) -> BatchInfo:
+                a, b = ranges[k]
+                sl = slice(int(starts[k]), int(starts[k + 1]))
                 part = inst[sl]
                 h = None
                 if hist is not None:
@@ -360,10 +362,20 @@ class Batches:
                     attrs=batch_attrs(device, precision, wall * (b - a) / n),
                     design=prep.design_coords(part),
                 )
-                if commit:
-                    out.append(store.commit_batch(a, b, ds, h))
-                else:
-                    out.append(store.write_batch(a, b, ds, h))
+                return store.commit_batch(a, b, ds, h)
+
+            # a launch's batches are written side by side (compression, hashing and
+            # syncing release the GIL), then recorded in one manifest write; a crash
+            # between the two leaves complete batches that the next scan adopts
+            if len(ranges) > 1:
+                from concurrent.futures import ThreadPoolExecutor
+
+                with ThreadPoolExecutor(min(WRITE_THREADS, len(ranges))) as ex:
+                    out = list(ex.map(one, range(len(ranges))))
+            else:
+                out = [one(0)]
+            if not commit:
+                store.record(out)
             return out
 
         return write

@@ -12,7 +12,7 @@ the next look's launch runs while the writer still writes the last one's batches
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from .batches import (
@@ -30,7 +30,14 @@ from .preparation import Prepared
 from .profile import StudyProfile
 from .store import BatchInfo, StudyStore, batch_dataset, batch_name
 
-__all__ = ["look_ranges", "next_look", "launches", "execute_sequential", "LookData"]
+__all__ = [
+    "look_ranges",
+    "next_look",
+    "launches",
+    "part_wave_first",
+    "execute_sequential",
+    "LookData",
+]
 
 
 class LookData:
@@ -187,6 +194,34 @@ def launches(ranges: list[tuple[int, int]], size: int) -> list[list[tuple[int, i
     return out
 
 
+def part_wave_first(
+    todo: list[list[tuple[int, int]]], wave: int | None
+) -> list[list[tuple[int, int]]]:
+    """The launches ``todo`` with each one's part-wave run first, as a launch of its own.
+
+    A device that runs ``wave`` instances at once runs a launch of n > ``wave`` in
+    ceil(n / wave) waves, the last holding n mod ``wave``; nearly as long as a full one.
+    As a launch of its own ahead of the full waves (its trailing ranges, whole, at least
+    that many instances) it takes the same device time, but the full waves' inputs are
+    drawn while it runs and its writes go on while they run. Unchanged without a
+    ``wave`` or where no range boundary leaves a shorter launch."""
+    if not wave:
+        return todo
+    out: list[list[tuple[int, int]]] = []
+    for group in todo:
+        n = sum(b - a for a, b in group)
+        rest = n % wave
+        if n <= wave or rest == 0:
+            out.append(group)
+            continue
+        k, tail = len(group), 0
+        while k > 0 and tail < rest:
+            k -= 1
+            tail += group[k][1] - group[k][0]
+        out.extend([group[k:], group[:k]] if k > 0 else [group])
+    return out
+
+
 def execute_sequential(
     prep: Prepared,
     store: StudyStore,
@@ -202,13 +237,16 @@ def execute_sequential(
     log: list[str],
     profile: StudyProfile,
     client: Any = None,
+    wave: Callable[[], int | None] | None = None,
 ) -> tuple[int, int, bool]:
     """A sequential study (``[statistics] max_instances_per_point``): look after look,
     batches only for the cells still undecided, until every cell is decided (or its
     design has failed) or holds the budget. The decisions are re-derived before every
     look from every batch held (:class:`LookData`), so a resume continues where the
-    study stopped. Returns (instances computed, batches computed, whether the stopping
-    rule is met)."""
+    study stopped. ``wave`` gives the CUDA device's instances a wave
+    (``warp_scsg.simulate.instances_per_wave``): a look sized to the device then runs
+    its part-wave first (:func:`part_wave_first`). Returns (instances computed, batches
+    computed, whether the stopping rule is met)."""
     st = prep.study
     workers = cpu_workers if cpu_workers is not None else (os.cpu_count() or 1)
     done = sum(b.size for b in finished)
@@ -276,6 +314,10 @@ def execute_sequential(
             if not device.startswith("cuda") and batch_size <= 0:
                 size = n_look  # one launch a look: the CPU path spreads it over its cores
             todo = launches(ranges, size)
+            if batch_size <= 0 and wave is not None:
+                with profile.phase("compile"):  # the kernel loads on a helper thread
+                    per_wave = wave()
+                todo = part_wave_first(todo, per_wave)
             for k, launch in enumerate(todo):
                 if max_batches is not None and started >= max_batches:
                     return counts["computed"], counts["batches"], False

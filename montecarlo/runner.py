@@ -187,6 +187,7 @@ def _execute(
     log: list[str],
     profile: StudyProfile,
     client: Any = None,
+    wave: Callable[[], int | None] | None = None,
 ) -> tuple[int, int, bool | None]:
     """Compute every missing instance. Returns (instances computed, batches computed,
     for a sequential study whether its stopping rule is met, else None).
@@ -222,6 +223,7 @@ def _execute(
             log=log,
             profile=profile,
             client=client,
+            wave=wave,
         )
     if client is not None:
         return (
@@ -450,6 +452,7 @@ def run_study(
     asked = opts.device or st.simulation.device
     device = _resolving(asked) if local else None
     prep = prepare(st, entropy=entropy)
+    wave = _wave_ahead(device, prep, opts.precision) if device is not None else None
     client, close = _cluster(opts.scheduler, opts.cluster)
     try:
         dev = device() if device is not None else _device_for(asked, client)
@@ -462,7 +465,7 @@ def run_study(
             if StudyStore.is_store(out_p):  # raced with another creator
                 raise StoreError(f"{out_p}: another process created a store here meanwhile")
             store = StudyStore.create(out_p, _store_meta(prep, dev, prec))
-            return _finish(prep, store, dev, prec, opts, t0, client)
+            return _finish(prep, store, dev, prec, opts, t0, client, wave)
     finally:
         close()
 
@@ -489,6 +492,45 @@ def _resolving(asked: str) -> Callable[[], str]:
         return resolve_device(asked)
 
     ex = ThreadPoolExecutor(1, thread_name_prefix="scsg-device")
+    try:
+        fut = ex.submit(work)
+    finally:
+        ex.shutdown(wait=False)
+    return fut.result
+
+
+def _instances_per_wave(prep: Prepared, device: str, precision: str) -> int | None:
+    """The CUDA device's instances a wave for the study's kernel (None on the CPU, or
+    where the kernel does not load: the launch that follows then says why)."""
+    if not device.startswith("cuda"):
+        return None
+    from warp_scsg.simulate import instances_per_wave
+
+    try:
+        return instances_per_wave(
+            prep.params, device=device, precision=precision, layout=prep.study.simulation.layout
+        )
+    except Exception:  # noqa: BLE001 - simulate raises it again, with its context
+        return None
+
+
+def _wave_ahead(
+    device: Callable[[], str], prep: Prepared, precision: str | None
+) -> Callable[[], int | None]:
+    """:func:`_instances_per_wave` on a helper thread once ``device`` (``_resolving``'s
+    call) gives the device: the study's kernel loads there while this thread creates
+    the store and draws the first launch's inputs. The returned call gives the wave."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def work() -> int | None:
+        try:
+            dev = device()
+        except Exception:  # noqa: BLE001 - the caller's own device() raises it
+            return None
+        prec = "fp64" if dev == "numpy" else (precision or prep.study.simulation.precision)
+        return _instances_per_wave(prep, dev, prec)
+
+    ex = ThreadPoolExecutor(1, thread_name_prefix="scsg-kernel")
     try:
         fut = ex.submit(work)
     finally:
@@ -572,9 +614,11 @@ def _finish(
     opts: RunOptions,
     t0: float,
     client: Any = None,
+    wave: Callable[[], int | None] | None = None,
 ) -> RunReport:
     """The common tail of a run and a resume: compute what the store misses on
-    ``dev`` in ``prec`` and report it (``t0``: the call's start, ``perf_counter``)."""
+    ``dev`` in ``prec`` and report it (``t0``: the call's start, ``perf_counter``;
+    ``wave``: :func:`_wave_ahead`'s call, else the device's wave is found here)."""
     log: list[str] = []
     profile = StudyProfile()
     profile.add("prepare", time.perf_counter() - t0)
@@ -592,6 +636,7 @@ def _finish(
         log=log,
         profile=profile,
         client=client,
+        wave=wave or (lambda: _instances_per_wave(prep, dev, prec)),
     )
     with profile.phase("finish"):
         fin = store.scan()

@@ -199,7 +199,8 @@ def _zarr_v2_members(ds: Any) -> list[tuple[str, bytes]]:
 
     def dumps(obj: Any) -> bytes:
         try:
-            return json.dumps(obj, indent=2, allow_nan=False).encode()
+            # no indent: an indented dump runs Python's encoder, not the C one
+            return json.dumps(obj, allow_nan=False).encode()
         except (TypeError, ValueError) as exc:
             raise _NotPlain(str(exc)) from exc
 

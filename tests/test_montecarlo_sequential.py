@@ -216,9 +216,11 @@ def _seq_one_speed():
     return loads_study(SEQ.replace("traction_speed = [2.0, 4.0]", "traction_speed = [4.0]"))
 
 
-def test_a_sequential_study_decides_and_replays(tmp_path):
+def test_a_sequential_study_decides_and_replays(tmp_path, monkeypatch):
     """Cells grow only while undecided, by the planned looks; a cell's instances are the
-    prefix of its slots, the same gearbox j in every cell; replay runs any of them."""
+    prefix of its slots, the same gearbox j in every cell; replay runs any of them. Run
+    again with each look's part-wave first (a device of 3 instances a wave), the store
+    is the same, bit for bit."""
     full = tmp_path / "full"
     rep = runner.run_study(_seq_one_speed(), full, cpu_workers=1, progress=False)
     assert rep.finished and rep.complete and rep.n_instances == 24
@@ -246,6 +248,21 @@ def test_a_sequential_study_decides_and_replays(tmp_path):
     last = int(ds["instance"].values[-1])
     assert runner.replay_instance(full, last).identical()
 
+    from warp_scsg.montecarlo import looks
+
+    split, orig = [], looks.part_wave_first
+    monkeypatch.setattr(runner, "_instances_per_wave", lambda *a: 3)
+    monkeypatch.setattr(
+        looks, "part_wave_first", lambda t, w: split.append(orig(t, w)) or split[-1]
+    )
+    again = tmp_path / "again"
+    runner.run_study(_seq_one_speed(), again, cpu_workers=1, progress=False)
+    assert split and all(len(s) == 2 for s in split)  # every look ran as two launches
+    b = open_results(again)
+    assert set(b.data_vars) == set(ds.data_vars)
+    for v in ds.data_vars:
+        assert np.array_equal(ds[v].values, b[v].values, equal_nan=ds[v].dtype.kind == "f"), v
+
 
 @pytest.mark.slow
 def test_a_stopped_sequential_study_resumes_to_the_same_store(tmp_path):
@@ -269,3 +286,21 @@ def test_instances_scales_a_sequential_study_as_a_whole():
     st = _load(None, 1000)  # the default study: looks 20, 40, 60 become 1000, 2000, 3000
     s = st.statistics
     assert st.instances_per_point == 1000 and s.look_sizes(1000) == (1000, 2000, 3000)
+
+
+def test_part_wave_runs_first_as_a_launch_of_its_own():
+    """A look of 18 cells of 556 on a device of 8448 instances a wave: 10,008 = one full
+    wave + 1560; the three trailing cells (1668 >= 1560) run first, the 15 others (8340
+    <= 8448) in one wave after them; every range once, whole."""
+    from warp_scsg.montecarlo.looks import part_wave_first
+
+    cells = [(556 * k, 556 * (k + 1)) for k in range(18)]
+    out = part_wave_first([cells], 8448)
+    assert out == [cells[15:], cells[:15]]
+    assert sum(b - a for a, b in out[1]) <= 8448
+    # no wave known, a launch within one wave, or whole waves: unchanged
+    assert part_wave_first([cells], None) == [cells]
+    assert part_wave_first([cells], 20_000) == [cells]
+    assert part_wave_first([cells], 556 * 6) == [cells]
+    # one range cannot be split: unchanged
+    assert part_wave_first([[(0, 10_008)]], 8448) == [[(0, 10_008)]]

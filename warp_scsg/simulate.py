@@ -51,6 +51,7 @@ __all__ = [
     "kernel_spec",
     "StepTooLargeError",
     "stability_limit",
+    "instances_per_wave",
     "LAYOUT_PRESETS",
     "check_layout_name",
 ]
@@ -145,6 +146,34 @@ def stability_limit(params: GearboxParams, inputs: InstanceInputs | None = None)
             1.0,
         )
     return max_stable_dt(model, scale)
+
+
+def instances_per_wave(
+    params: GearboxParams,
+    *,
+    device: str = "auto",
+    precision: str = "fp32",
+    layout: str = "default",
+    lanes: int | None = None,
+) -> int | None:
+    """Instances of this gearbox the device integrates at once [-] (its SMs x the blocks
+    of the kernel an SM holds x the instances a block), or None on the CPU and the NumPy
+    reference. A launch of more runs in waves, the last one part-full and nearly as long
+    as a full one, so a caller that splits its instances into launches may give the
+    part-wave a launch of its own. Loads (builds on first use) the kernel that
+    :func:`simulate` then reuses with the same arguments, so it may also warm the kernel
+    on a helper thread."""
+    from .kernels.rk4 import BatchedRK4
+
+    check_layout_name(layout)
+    dev = resolve_device(device)
+    if not dev.startswith("cuda"):
+        return None
+    integ = BatchedRK4(
+        kernel_spec(get_model(params)), precision, dev.split(",")[0], lanes=lanes, layout=layout
+    )
+    per_device = integ.instances_per_wave()
+    return None if per_device is None else per_device * (dev.count(",") + 1)
 
 
 def kernel_spec(model: Model) -> KernelSpec:
