@@ -117,9 +117,20 @@ NO_CUDA_ENV = "WARP_SCSG_NO_CUDA"
 _NO_DRIVER_LINE = "Could not find or load the NVIDIA CUDA driver"
 
 
+_WP_LOCK = threading.Lock()
+
+
 def _wp():
     import warp as wp
 
+    if getattr(_wp, "_init", False):
+        return wp
+    with _WP_LOCK:  # one thread initialises Warp (a caller may start it on a helper)
+        _wp_init(wp)
+    return wp
+
+
+def _wp_init(wp: types.ModuleType) -> None:
     if not getattr(_wp, "_init", False):
         wp.config.log_level = wp.LOG_WARNING  # no greeting or module-load lines
         cache = os.environ.get("WARP_SCSG_KERNEL_CACHE")
@@ -132,7 +143,6 @@ def _wp():
             if wp.get_cuda_device_count() == 0:
                 os.environ[NO_CUDA_ENV] = "1"  # for the worker processes started after this
         _wp._init = True  # type: ignore[attr-defined]
-    return wp
 
 
 def _init_quiet(wp: types.ModuleType) -> None:

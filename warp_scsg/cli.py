@@ -234,12 +234,32 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _start_warp() -> None:
+    """Import and initialise Warp (its CUDA driver included) on a daemon thread, beside
+    the imports of the Monte Carlo package that a study command pays first: the driver's
+    start runs in native code, outside the interpreter lock."""
+    import threading
+
+    from .kernels.rk4 import _wp
+
+    def work() -> None:
+        try:
+            _wp()
+        except Exception:  # noqa: BLE001 - the command's own device query reports it
+            pass
+
+    threading.Thread(target=work, name="scsg-warp", daemon=True).start()
+
+
 def main(argv: list[str] | None = None) -> int:
     from .inputs import InputError
     from .kernels.rk4 import DeviceUnavailableError
     from .modal import StepTooLargeError
     from .params import ParameterError
 
+    words = sys.argv[1:] if argv is None else list(argv)
+    if words[:2] in (["study", "run"], ["study", "resume"]) and "numpy" not in words:
+        _start_warp()
     ap = build_parser()
     try:
         args = ap.parse_args(argv)
