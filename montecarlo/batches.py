@@ -150,24 +150,30 @@ def simulate_batch(
     progress: Callable[[int, int], None] | None,
     profile: StudyProfile,
     extra: dict[str, np.ndarray] | None = None,
+    prepared: Any = None,
 ) -> tuple[dict[str, np.ndarray], Any, dict[str, np.ndarray] | None, dict[str, Any]]:
     """Run ``instances`` (their input ``arrays``), the histories of ``history_local``
     (positions in ``instances``) recorded in the same launch, and the instances of
     ``extra`` (input arrays of reference runs) appended to it. Returns (stats, the
     histories as the arguments of ``history_dataset`` or None, stats of ``extra`` or
-    None, the run's meta)."""
+    None, the run's meta). ``prepared``: ``warp_scsg.simulate.prepare_start`` of these
+    ``arrays`` (as :meth:`Batches.prefetch` makes it), used where no ``extra`` is
+    appended."""
     import warp_scsg
 
     n = len(instances)
     if extra is not None:
         arrays = {k: _stack(arrays[k], extra[k]) for k in INPUT_FIELDS}
-    inputs = warp_scsg.InstanceInputs.from_dict(arrays)
+        prepared = None
+    inputs = prepared.inputs if prepared is not None else warp_scsg.InstanceInputs.from_dict(arrays)
     sim = prep.study.simulation
     kw = simulate_kwargs(sim, device, precision, cpu_workers)
     req = None
     if history_local:
         req = warp_scsg.HistoryRequest(instances=tuple(history_local), every=sim.history.every)
     t0 = time.perf_counter()
+    if prepared is not None:
+        kw["prepared"] = prepared
     res = warp_scsg.simulate(prep.params, inputs, history=req, progress=progress, **kw)
     wall = time.perf_counter() - t0
     meta = res.meta
@@ -260,16 +266,30 @@ class Batches:
         fut = self._pool.submit(self._draw_ahead, inst)
         self._ahead = (tuple(ranges), fut)
 
-    def _draw_ahead(self, inst: np.ndarray) -> dict[str, np.ndarray]:
+    def _draw_ahead(self, inst: np.ndarray) -> tuple[dict[str, np.ndarray], Any]:
+        """The host inputs of ``inst`` and, where the launch runs in this process (one
+        CUDA device, or one CPU process), their start as ``simulate`` would prepare it."""
         t0 = time.perf_counter()
         try:
-            return self.prep.inputs_for(inst)
+            arrays = self.prep.inputs_for(inst)
+            started = None
+            here = self.device.startswith("cuda") and "," not in self.device
+            if here or (self.device == "cpu" and self.cpu_workers == 1):
+                import warp_scsg
+                from warp_scsg.simulate import prepare_start
+
+                inputs = warp_scsg.InstanceInputs.from_dict(arrays)
+                started = prepare_start(self.prep.params, inputs)
+            return arrays, started
         finally:
             self.profile.add("inputs_ahead", time.perf_counter() - t0)
 
-    def _inputs(self, ranges: list[tuple[int, int]], inst: np.ndarray) -> dict[str, np.ndarray]:
-        """The host inputs of ``ranges``: the prefetched ones when they are these ranges'
-        (the wait for them counts as ``inputs``), else drawn now."""
+    def _inputs(
+        self, ranges: list[tuple[int, int]], inst: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], Any]:
+        """The host inputs of ``ranges`` and their prepared start (or None): the
+        prefetched ones when they are these ranges' (the wait for them counts as
+        ``inputs``), else the inputs drawn now."""
         ahead, self._ahead = self._ahead, None
         with self.profile.phase("inputs"):
             if ahead is not None:
@@ -277,7 +297,7 @@ class Batches:
                 if key == tuple(ranges):
                     return fut.result()
                 fut.cancel()
-            return self.prep.inputs_for(inst)
+            return self.prep.inputs_for(inst), None
 
     def close(self, writer: Writer | None = None) -> None:
         """End the run: the last write of ``writer`` waited for (its error raised here),
@@ -319,7 +339,7 @@ class Batches:
                 bar.to(base + n * min(done, total) / total)
 
         t0 = time.perf_counter()
-        arrays = self._inputs(ranges, inst)
+        arrays, started = self._inputs(ranges, inst)
         stats, kept, ref_stats, meta = simulate_batch(
             prep,
             inst,
@@ -331,6 +351,7 @@ class Batches:
             cb,
             self.profile,
             extra=reference.arrays if reference is not None else None,
+            prepared=started,
         )
         wall = time.perf_counter() - t0
         bar.to(base + n)

@@ -61,6 +61,23 @@ def test_bitwise_deterministic(params, runs):
     assert np.array_equal(f32.final_state, again.final_state)
 
 
+def test_a_start_prepared_ahead_gives_the_same_run(params, runs):
+    """simulate(prepared=prepare_start(...)) runs what simulate would have prepared,
+    bit for bit; a start prepared for other inputs is refused."""
+    from warp_scsg.simulate import prepare_start
+
+    inp, _, f32, _ = runs
+    ahead = ws.simulate(
+        params, inp, device="cpu", precision="fp32", prepared=prepare_start(params, inp), **KW
+    )
+    for k, v in f32.stats.items():
+        assert np.array_equal(v, ahead.stats[k]), k
+    assert np.array_equal(f32.final_state, ahead.final_state)
+    other = _inputs(params, 3, seed=4)
+    with pytest.raises(ValueError, match="prepared: made by prepare_start for other"):
+        ws.simulate(params, inp, device="cpu", prepared=prepare_start(params, other), **KW)
+
+
 def test_every_output_written(params):
     """Histories start as NaN (poisoned); after a run every record is written."""
     inp = _inputs(params, 2)

@@ -392,9 +392,19 @@ def _same_store(a, b) -> None:
 
 def test_inputs_drawn_ahead_give_the_store_drawn_in_place(monkeypatch, tmp_path):
     # batches of 2: while a launch runs, the next one's inputs are drawn on the helper
-    # thread; without it each launch draws its own. Same arrays, same batches.
+    # thread, with their start (simulate's prepared=); without it each launch draws its
+    # own. Same arrays, same batches.
+    import importlib
+
+    ws_sim = importlib.import_module("warp_scsg.simulate")  # the module, not the function
+
+    made = []
+    orig = ws_sim.prepare_start
+    monkeypatch.setattr(ws_sim, "prepare_start", lambda *a, **k: made.append(1) or orig(*a, **k))
     ahead = run(tiny(), tmp_path / "ahead")
     assert ahead.profile.seconds.get("inputs_ahead", 0.0) > 0.0  # the pipeline ran
+    assert made  # and the launches it fed used the start prepared there
+    monkeypatch.setattr(ws_sim, "prepare_start", orig)
     from warp_scsg.montecarlo.batches import Batches
 
     monkeypatch.setattr(Batches, "prefetch", lambda self, ranges: None)

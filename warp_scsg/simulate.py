@@ -52,6 +52,8 @@ __all__ = [
     "StepTooLargeError",
     "stability_limit",
     "instances_per_wave",
+    "prepare_start",
+    "PreparedStart",
     "LAYOUT_PRESETS",
     "check_layout_name",
 ]
@@ -324,6 +326,36 @@ def _stats_from_kernel(run, prep: Prepared) -> dict[str, np.ndarray]:
     return stats
 
 
+@dataclass(frozen=True)
+class PreparedStart:
+    """What :func:`simulate` computes before its launch, computed ahead
+    (:func:`prepare_start`): the operating point, excitation and initial state of every
+    instance of ``inputs``, for ``params`` and ``start``."""
+
+    params: GearboxParams
+    inputs: InstanceInputs
+    start: str
+    prepared: Prepared
+
+    def check(self, params: GearboxParams, inputs: InstanceInputs, start: str) -> None:
+        """Raise ValueError unless this was prepared for these very objects and start."""
+        if self.params is not params or self.inputs is not inputs or self.start != start:
+            raise ValueError(
+                "prepared: made by prepare_start for other params, inputs or start than "
+                "this simulate call's"
+            )
+
+
+def prepare_start(
+    params: GearboxParams, inputs: InstanceInputs, *, start: str = "equilibrium"
+) -> PreparedStart:
+    """The operating point, excitation and initial state of every instance of
+    ``inputs`` (``start`` as for :func:`simulate`), for ``simulate(params, inputs,
+    start=start, prepared=...)``: a caller may compute them on another thread while an
+    earlier launch runs. The same arrays, bit for bit, as the call would compute."""
+    return PreparedStart(params, inputs, start, prepare_instances(get_model(params), inputs, start))
+
+
 def simulate(
     params: GearboxParams,
     inputs: InstanceInputs,
@@ -340,6 +372,7 @@ def simulate(
     chunk_steps: int = 20000,
     lanes: int | None = None,
     layout: str = "default",
+    prepared: PreparedStart | None = None,
 ) -> SimulationResult:
     """Run every instance of ``inputs`` and return window statistics (docs/contracts.md).
 
@@ -357,9 +390,14 @@ def simulate(
     instance has none, so it does not apply there); a card whose shared memory a block
     is too small for it runs the next smaller form (throughput -> default -> one
     thread), with a RuntimeWarning. ``meta["layout"]`` is what ran: its ``lanes``,
-    ``name`` and knobs.
+    ``name`` and knobs. ``prepared``: :func:`prepare_start` of these ``params``,
+    ``inputs`` and ``start``, computed beforehand (for example on another thread while an
+    earlier launch runs), in place of the one this call would compute; the CPU path
+    over several processes prepares in its workers and does not use it.
     """
     check_layout_name(layout)
+    if prepared is not None:
+        prepared.check(params, inputs, start)
     if lanes is not None:
         from .kernels.rk4 import check_lanes
 
@@ -404,7 +442,7 @@ def simulate(
     if device == "numpy":
         stats, hist, ht, y = run_reference(
             model,
-            prepare_instances(model, inputs, start),
+            prepared.prepared if prepared is not None else prepare_instances(model, inputs, start),
             dt=dt,
             n_steps=n_steps,
             window_step=window_step,
@@ -450,7 +488,7 @@ def simulate(
         )
     # one process on one device: the instances are prepared here (a shard's worker
     # prepares its own share)
-    prep = prepare_instances(model, inputs, start)
+    prep = prepared.prepared if prepared is not None else prepare_instances(model, inputs, start)
     integ = BatchedRK4(kernel_spec(model), precision, dev, lanes=lanes, layout=layout)
     meta["lanes"] = integ.lanes
     meta["layout"] = integ.layout.describe()
