@@ -156,16 +156,12 @@ def simulate_batch(
     (positions in ``instances``) recorded in the same launch, and the instances of
     ``extra`` (input arrays of reference runs) appended to it. Returns (stats, the
     histories as the arguments of ``history_dataset`` or None, stats of ``extra`` or
-    None, the run's meta). ``prepared``: ``warp_scsg.simulate.prepare_start`` of these
-    ``arrays`` (as :meth:`Batches.prefetch` makes it), used where no ``extra`` is
-    appended."""
+    None, the run's meta). ``prepared``: ``warp_scsg.simulate.prepare_start`` of
+    :func:`launch_inputs` of these ``arrays`` and ``extra``, made beforehand."""
     import warp_scsg
 
     n = len(instances)
-    if extra is not None:
-        arrays = {k: _stack(arrays[k], extra[k]) for k in INPUT_FIELDS}
-        prepared = None
-    inputs = prepared.inputs if prepared is not None else warp_scsg.InstanceInputs.from_dict(arrays)
+    inputs = prepared.inputs if prepared is not None else launch_inputs(arrays, extra)
     sim = prep.study.simulation
     kw = simulate_kwargs(sim, device, precision, cpu_workers)
     req = None
@@ -192,6 +188,16 @@ def simulate_batch(
         # packed into a Dataset by the write, on the writer's thread
         hist = (np.asarray(instances)[history_local], res.history_time, res.histories)
     return stats, hist, extra_stats, meta
+
+
+def launch_inputs(arrays: dict[str, np.ndarray], extra: dict[str, np.ndarray] | None) -> Any:
+    """The ``warp_scsg.InstanceInputs`` of a launch: the instances' ``arrays``, with the
+    reference runs' ``extra`` appended."""
+    import warp_scsg
+
+    if extra is not None:
+        arrays = {k: _stack(arrays[k], extra[k]) for k in INPUT_FIELDS}
+    return warp_scsg.InstanceInputs.from_dict(arrays)
 
 
 def batch_attrs(device: str, precision: str, wall: float) -> dict[str, Any]:
@@ -272,17 +278,20 @@ class Batches:
         t0 = time.perf_counter()
         try:
             arrays = self.prep.inputs_for(inst)
-            started = None
-            here = self.device.startswith("cuda") and "," not in self.device
-            if here or (self.device == "cpu" and self.cpu_workers == 1):
-                import warp_scsg
-                from warp_scsg.simulate import prepare_start
-
-                inputs = warp_scsg.InstanceInputs.from_dict(arrays)
-                started = prepare_start(self.prep.params, inputs)
-            return arrays, started
+            return arrays, self._start(arrays, None)
         finally:
             self.profile.add("inputs_ahead", time.perf_counter() - t0)
+
+    def _start(self, arrays: dict[str, np.ndarray], extra: dict[str, np.ndarray] | None) -> Any:
+        """``warp_scsg.simulate.prepare_start`` of a launch's inputs where the launch runs
+        in this process (one CUDA device, or one CPU process), else None (the workers of
+        several devices or CPU processes prepare their own shares)."""
+        here = self.device.startswith("cuda") and "," not in self.device
+        if not (here or (self.device == "cpu" and self.cpu_workers == 1)):
+            return None
+        from warp_scsg.simulate import prepare_start
+
+        return prepare_start(self.prep.params, launch_inputs(arrays, extra))
 
     def _inputs(
         self, ranges: list[tuple[int, int]], inst: np.ndarray
@@ -318,9 +327,12 @@ class Batches:
         ranges: list[tuple[int, int]],
         reference: Reference | None = None,
         commit: bool = False,
+        ahead: list[tuple[int, int]] | None = None,
     ) -> Callable[[], list[BatchInfo]]:
         """Compute the instances of ``ranges`` (disjoint [start, stop) pairs) in one
-        launch, with the reference runs when ``reference`` is given; returns the function
+        launch, with the reference runs when ``reference`` is given; ``ahead``, the next
+        launch's ranges, has its inputs drawn (:meth:`prefetch`) from the moment this
+        launch's own are ready, so that the two do not share the host; returns the function
         that writes each range as its own batch (with ``commit``, a distributed worker's
         write: the batches only, the manifest left to the client,
         :meth:`StudyStore.commit_batch`). A sequential study's look runs the undecided
@@ -340,6 +352,14 @@ class Batches:
 
         t0 = time.perf_counter()
         arrays, started = self._inputs(ranges, inst)
+        extra = reference.arrays if reference is not None else None
+        if extra is not None:
+            started = None  # a prefetched start is of the instances alone
+        if started is None and ahead:
+            with self.profile.phase("inputs"):
+                started = self._start(arrays, extra)
+        if ahead:
+            self.prefetch(ahead)
         stats, kept, ref_stats, meta = simulate_batch(
             prep,
             inst,
@@ -350,7 +370,7 @@ class Batches:
             hist_local,
             cb,
             self.profile,
-            extra=reference.arrays if reference is not None else None,
+            extra=extra,
             prepared=started,
         )
         wall = time.perf_counter() - t0
@@ -423,9 +443,7 @@ class Batches:
         (:meth:`recover`), its batches passed to ``on_batch``; a configuration error, a
         store error and Ctrl-C end the run."""
         try:
-            if ahead:
-                self.prefetch(ahead)
-            write = self.compute(ranges, reference=reference)
+            write = self.compute(ranges, reference=reference, ahead=ahead)
         except (KeyboardInterrupt, StudyError, StoreError):
             raise
         except Exception as exc:  # noqa: BLE001 - any device or run failure
