@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -129,9 +130,15 @@ def _model_cached(text: str) -> Model:
     return build_model(loads_params(text))
 
 
+_MODEL_LOCK = threading.Lock()
+
+
 def get_model(params: GearboxParams) -> Model:
+    """The assembled model of ``params``, built once per parameter text (threads that ask
+    for it at once wait for the one that builds it, rather than building it again)."""
     if params.source_text:
-        return _model_cached(params.source_text)
+        with _MODEL_LOCK:
+            return _model_cached(params.source_text)
     return build_model(params)
 
 
