@@ -219,13 +219,22 @@ def _zarr_v2_members(ds: Any) -> list[tuple[str, bytes]]:
 
     if any(v.encoding for v in ds.variables.values()):
         raise _NotPlain("a variable carries an encoding")
-    variables, global_attrs = conventions.encode_dataset_coordinates(ds)
+    # xarray's encoding API is not a promise across its versions: what raises here
+    # sends the Dataset through Dataset.to_zarr
+    encoding_errors = (TypeError, ValueError, AttributeError, NotImplementedError)
+    try:
+        variables, global_attrs = conventions.encode_dataset_coordinates(ds)
+    except encoding_errors as exc:
+        raise _NotPlain(str(exc)) from exc
     blosc = numcodecs.get_codec(dict(_BLOSC))
     out = [(".zgroup", dumps({"zarr_format": 2})), (".zattrs", dumps(attrs_of(global_attrs)))]
     for name, var in variables.items():
         if not isinstance(name, str) or "/" in name or name.startswith("."):
             raise _NotPlain(f"variable name {name!r}")
-        enc = encode_zarr_variable(var, name=name, zarr_format=2)
+        try:
+            enc = encode_zarr_variable(var, name=name, zarr_format=2)
+        except encoding_errors as exc:
+            raise _NotPlain(f"{name}: {exc}") from exc
         data = np.asarray(enc.values, order="C")  # (ascontiguousarray makes 0-d 1-d)
         if data.dtype.kind not in "biufU" or 0 in data.shape:
             raise _NotPlain(f"{name}: dtype {data.dtype}, shape {data.shape}")
