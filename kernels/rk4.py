@@ -22,6 +22,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -78,7 +79,7 @@ _BLOCK_DIM = 256
 
 def occupancy(
     registers: int, local_bytes: int, block_dim: int = _BLOCK_DIM, shared_bytes: int = 0
-) -> dict[str, object]:
+) -> dict[str, Any]:
     """Theoretical occupancy of an sm_90 SM from a kernel's register count, its local
     memory a thread [B] and the shared memory a block uses [B] (228 KB a SM, 1 KB of it
     reserved per block)."""

@@ -20,7 +20,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from .preparation import Prepared, model_fingerprint
 from .profile import StudyProfile
 from .store import BatchInfo, StoreError, StudyStore, batch_dataset, history_dataset
 from .study import StudyError, one_line
+
+if TYPE_CHECKING:
+    from warp_scsg.simulate import PreparedStart
 
 __all__ = [
     "MAX_GPU_BATCH",
@@ -150,7 +153,7 @@ def simulate_batch(
     progress: Callable[[int, int], None] | None,
     profile: StudyProfile,
     extra: dict[str, np.ndarray] | None = None,
-    prepared: Any = None,
+    prepared: PreparedStart | None = None,
 ) -> tuple[dict[str, np.ndarray], Any, dict[str, np.ndarray] | None, dict[str, Any]]:
     """Run ``instances`` (their input ``arrays``), the histories of ``history_local``
     (positions in ``instances``) recorded in the same launch, and the instances of
@@ -403,7 +406,7 @@ class Batches:
                     attrs=batch_attrs(device, precision, wall * (b - a) / n),
                     design=prep.design_coords(part),
                 )
-                return store.commit_batch(a, b, ds, h)
+                return store.commit_batch(a, b, ds, h) if commit else store.put_batch(a, b, ds, h)
 
             # a launch's batches are written side by side (compression, hashing and
             # syncing release the GIL), then recorded in one manifest write; a crash

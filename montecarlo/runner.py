@@ -499,6 +499,18 @@ def _resolving(asked: str) -> Callable[[], str]:
     return fut.result
 
 
+def _once(fn: Callable[[], int | None]) -> Callable[[], int | None]:
+    """``fn``, called at most once (its value kept for the later calls)."""
+    box: list[int | None] = []
+
+    def call() -> int | None:
+        if not box:
+            box.append(fn())
+        return box[0]
+
+    return call
+
+
 def _instances_per_wave(prep: Prepared, device: str, precision: str) -> int | None:
     """The CUDA device's instances a wave for the study's kernel (None on the CPU, or
     where the kernel does not load: the launch that follows then says why)."""
@@ -520,21 +532,24 @@ def _wave_ahead(
     """:func:`_instances_per_wave` on a helper thread once ``device`` (``_resolving``'s
     call) gives the device: the study's kernel loads there while this thread creates
     the store and draws the first launch's inputs. The returned call gives the wave."""
-    from concurrent.futures import ThreadPoolExecutor
+    import threading
+    from concurrent.futures import Future
 
-    def work() -> int | None:
+    fut: Future[int | None] = Future()
+
+    def work() -> None:
+        wave = None
         try:
             dev = device()
+            prec = "fp64" if dev == "numpy" else (precision or prep.study.simulation.precision)
+            wave = _instances_per_wave(prep, dev, prec)
         except Exception:  # noqa: BLE001 - the caller's own device() raises it
-            return None
-        prec = "fp64" if dev == "numpy" else (precision or prep.study.simulation.precision)
-        return _instances_per_wave(prep, dev, prec)
+            wave = None
+        finally:  # whatever happens here, the caller's wait ends
+            fut.set_result(wave)
 
-    ex = ThreadPoolExecutor(1, thread_name_prefix="scsg-kernel")
-    try:
-        fut = ex.submit(work)
-    finally:
-        ex.shutdown(wait=False)
+    # a daemon thread: a run that stops early does not wait at exit for a kernel build
+    threading.Thread(target=work, name="scsg-kernel", daemon=True).start()
     return fut.result
 
 
@@ -636,7 +651,7 @@ def _finish(
         log=log,
         profile=profile,
         client=client,
-        wave=wave or (lambda: _instances_per_wave(prep, dev, prec)),
+        wave=wave or _once(lambda: _instances_per_wave(prep, dev, prec)),
     )
     with profile.phase("finish"):
         fin = store.scan()

@@ -402,6 +402,14 @@ class StudyStore:
 
     def write_batch(self, start: int, stop: int, ds: Any, history: Any | None = None) -> BatchInfo:
         """Write one batch atomically and record it in the manifest."""
+        info = self.put_batch(start, stop, ds, history)
+        self.record([info])
+        return info
+
+    def put_batch(self, start: int, stop: int, ds: Any, history: Any | None = None) -> BatchInfo:
+        """Write one batch atomically, replacing any copy, without recording it in the
+        manifest (the lock holder records several at once with :meth:`record`; a crash
+        in between leaves complete batches that :meth:`scan` adopts)."""
         name = batch_name(start, stop)
         tmp = self._staged(name, ds, history)
         try:
@@ -409,9 +417,7 @@ class StudyStore:
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
-        info = BatchInfo(start, stop, digest, self._n_failed(ds))
-        self.record([info])
-        return info
+        return BatchInfo(start, stop, digest, self._n_failed(ds))
 
     def _manifest_infos(self) -> list[BatchInfo]:
         out = []

@@ -176,6 +176,10 @@ class _NotPlain(Exception):
     """A Dataset the direct writer does not take (:func:`to_zarr` falls back)."""
 
 
+#: the largest buffer Blosc compresses in one call [B] (2**31 less its header): a larger
+#: array goes through Dataset.to_zarr, which chunks it
+_BLOSC_MAX = 2**31 - 1 - 16
+
 #: the chunk codec, as zarr-python writes it for a format-2 array by default
 _BLOSC = {"id": "blosc", "cname": "lz4", "clevel": 5, "shuffle": 1, "blocksize": 0}
 
@@ -236,7 +240,7 @@ def _zarr_v2_members(ds: Any) -> list[tuple[str, bytes]]:
         except encoding_errors as exc:
             raise _NotPlain(f"{name}: {exc}") from exc
         data = np.asarray(enc.values, order="C")  # (ascontiguousarray makes 0-d 1-d)
-        if data.dtype.kind not in "biufU" or 0 in data.shape:
+        if data.dtype.kind not in "biufU" or 0 in data.shape or data.nbytes > _BLOSC_MAX:
             raise _NotPlain(f"{name}: dtype {data.dtype}, shape {data.shape}")
         attrs = attrs_of(enc.attrs)
         fill = fill_json(attrs.pop("_FillValue", None), data.dtype)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -253,12 +254,14 @@ def _start_warp() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     from .inputs import InputError
-    from .kernels.rk4 import DeviceUnavailableError
+    from .kernels.rk4 import NO_CUDA_ENV, DeviceUnavailableError
     from .modal import StepTooLargeError
     from .params import ParameterError
 
     words = sys.argv[1:] if argv is None else list(argv)
-    if words[:2] in (["study", "run"], ["study", "resume"]) and "numpy" not in words:
+    study_run = words[:2] in (["study", "run"], ["study", "resume"])
+    # without CUDA, Warp's quiet start redirects stderr for a moment: not on a thread
+    if study_run and "numpy" not in words and os.environ.get(NO_CUDA_ENV) != "1":
         _start_warp()
     ap = build_parser()
     try:

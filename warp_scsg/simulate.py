@@ -166,23 +166,22 @@ def instances_per_wave(
     lanes: int | None = None,
 ) -> int | None:
     """Instances of this gearbox the device integrates at once [-] (its SMs x the blocks
-    of the kernel an SM holds x the instances a block), or None on the CPU and the NumPy
-    reference. A launch of more runs in waves, the last one part-full and nearly as long
-    as a full one, so a caller that splits its instances into launches may give the
-    part-wave a launch of its own. Loads (builds on first use) the kernel that
+    of the kernel an SM holds x the instances a block), or None on the CPU, the NumPy
+    reference and several CUDA devices (whose workers load their own kernels). A launch
+    of more runs in waves, the last one part-full and nearly as long as a full one, so a
+    caller that splits its instances into launches may give the part-wave a launch of
+    its own. Loads (builds on first use) the kernel that
     :func:`simulate` then reuses with the same arguments, so it may also warm the kernel
     on a helper thread."""
     from .kernels.rk4 import BatchedRK4
 
     check_layout_name(layout)
     dev = resolve_device(device)
-    if not dev.startswith("cuda"):
+    if not dev.startswith("cuda") or "," in dev:
+        # several devices run in worker processes, each with its own share and kernel
         return None
-    integ = BatchedRK4(
-        kernel_spec(get_model(params)), precision, dev.split(",")[0], lanes=lanes, layout=layout
-    )
-    per_device = integ.instances_per_wave()
-    return None if per_device is None else per_device * (dev.count(",") + 1)
+    integ = BatchedRK4(kernel_spec(get_model(params)), precision, dev, lanes=lanes, layout=layout)
+    return integ.instances_per_wave()
 
 
 def kernel_spec(model: Model) -> KernelSpec:
@@ -333,7 +332,7 @@ def _stats_from_kernel(run, prep: Prepared) -> dict[str, np.ndarray]:
     return stats
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PreparedStart:
     """What :func:`simulate` computes before its launch, computed ahead
     (:func:`prepare_start`): the operating point, excitation and initial state of every
@@ -399,8 +398,9 @@ def simulate(
     thread), with a RuntimeWarning. ``meta["layout"]`` is what ran: its ``lanes``,
     ``name`` and knobs. ``prepared``: :func:`prepare_start` of these ``params``,
     ``inputs`` and ``start``, computed beforehand (for example on another thread while an
-    earlier launch runs), in place of the one this call would compute; the CPU path
-    over several processes prepares in its workers and does not use it.
+    earlier launch runs), in place of the one this call would compute; several CUDA
+    devices and the CPU path over several processes prepare in their workers and do not
+    use it.
     """
     check_layout_name(layout)
     if prepared is not None:
