@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.warp_rate import warp_rate
-from warp_scsg.kernels.rk4 import _BLOCK_DIM, _SM_THREADS, _wp, occupancy
+from warp_scsg.kernels.rk4 import _SM_THREADS, _wp, occupancy
 
 __all__ = ["achieved", "bound_evidence", "ceilings", "kernel_properties", "occupancy"]
 
@@ -119,15 +119,7 @@ def kernel_properties(integ: Any, device: str) -> dict[str, Any]:
     in the block the launcher uses and the layout that ran."""
     wp = _wp()
     props = dict(wp.get_cuda_kernel_properties(integ.module.integrate, device))
-    # the block the launcher uses: Warp's default for one thread per instance, one warp
-    # per lane otherwise
-    block = _BLOCK_DIM if integ.lanes == 1 else 32 * integ.lanes
-    props["occupancy_estimate"] = occupancy(
-        int(props.get("register_count", 0)),
-        int(props.get("local_memory_size", 0)),
-        block,
-        integ.layout.shared_bytes(integ.spec, integ.precision),
-    )
+    props["occupancy_estimate"] = integ.occupancy_estimate()
     props["layout"] = integ.layout.describe()
     return props
 

@@ -390,17 +390,29 @@ class BatchedRK4:
         self.compile_seconds = time.perf_counter() - t0
         self.real = np.float32 if precision == "fp32" else np.float64
 
-    def instances_per_wave(self) -> int | None:
-        """Instances the device runs at once [-]: its SMs x the blocks of this kernel an
-        SM holds (from its registers and shared memory, :func:`occupancy`) x the
-        instances a block. A launch of more runs in waves, the last one part-full and
-        nearly as long as a full one. None on the CPU."""
+    def occupancy_estimate(self) -> dict[str, Any] | None:
+        """:func:`occupancy` of this kernel on its CUDA device: from Warp's register count
+        and local memory a thread, the block the launches use (Warp's default for one
+        thread per instance, one warp per lane otherwise) and the layout's shared memory a
+        block. None on the CPU."""
         if not self.device.startswith("cuda"):
             return None
         props = self.wp.get_cuda_kernel_properties(self.module.integrate, self.device)
-        block = WARP_SIZE * self.lanes if self.lanes > 1 else _BLOCK_DIM
-        shared = self.layout.shared_bytes(self.spec, self.precision) if self.lanes > 1 else 0
-        occ = occupancy(int(props.get("register_count", 0)), 0, block, shared)
+        return occupancy(
+            int(props.get("register_count", 0)),
+            int(props.get("local_memory_size", 0)),
+            WARP_SIZE * self.lanes if self.lanes > 1 else _BLOCK_DIM,
+            self.layout.shared_bytes(self.spec, self.precision),
+        )
+
+    def instances_per_wave(self) -> int | None:
+        """Instances the device runs at once [-]: its SMs x the blocks of this kernel an
+        SM holds (:meth:`occupancy_estimate`) x the instances a block. A launch of more
+        runs in waves, the last one part-full and nearly as long as a full one. None on
+        the CPU."""
+        occ = self.occupancy_estimate()
+        if occ is None:
+            return None
         per_block = WARP_SIZE if self.lanes > 1 else _BLOCK_DIM
         sms = max(int(self.wp.get_device(self.device).sm_count), 1)
         return sms * max(int(occ["blocks_per_sm"]), 1) * per_block

@@ -171,9 +171,9 @@ def simulate_batch(
     if history_local:
         req = warp_scsg.HistoryRequest(instances=tuple(history_local), every=sim.history.every)
     t0 = time.perf_counter()
-    if prepared is not None:
-        kw["prepared"] = prepared
-    res = warp_scsg.simulate(prep.params, inputs, history=req, progress=progress, **kw)
+    res = warp_scsg.simulate(
+        prep.params, inputs, history=req, progress=progress, prepared=prepared, **kw
+    )
     wall = time.perf_counter() - t0
     meta = res.meta
     compile_s = float(meta.get("compile_seconds", 0.0))

@@ -161,8 +161,6 @@ def to_zarr(ds: Any, path: Path) -> None:
     try:
         members = _zarr_v2_members(ds)
     except _NotPlain:
-        members = None
-    if members is None:
         _xarray_to_zarr(ds, path)
         return
     import zipfile

@@ -170,9 +170,8 @@ def instances_per_wave(
     reference and several CUDA devices (whose workers load their own kernels). A launch
     of more runs in waves, the last one part-full and nearly as long as a full one, so a
     caller that splits its instances into launches may give the part-wave a launch of
-    its own. Loads (builds on first use) the kernel that
-    :func:`simulate` then reuses with the same arguments, so it may also warm the kernel
-    on a helper thread."""
+    its own. Loads (builds on first use) the kernel that :func:`simulate` then reuses
+    with the same arguments, so it may also warm the kernel on a helper thread."""
     from .kernels.rk4 import BatchedRK4
 
     check_layout_name(layout)
@@ -433,6 +432,14 @@ def simulate(
     window_step = int(round(window_start / dt))
     model = get_model(params)
     n = inputs.n
+
+    def initial() -> Prepared:
+        """The operating point, excitation and initial state: ``prepared``'s, else made
+        here."""
+        if prepared is not None:
+            return prepared.prepared
+        return prepare_instances(model, inputs, start)
+
     hidx = np.array(history.instances if history else [], dtype=int)
     if hidx.size and (hidx.min() < 0 or hidx.max() >= n):
         raise ValueError(f"history instances must lie in [0, {n})")
@@ -449,7 +456,7 @@ def simulate(
     if device == "numpy":
         stats, hist, ht, y = run_reference(
             model,
-            prepared.prepared if prepared is not None else prepare_instances(model, inputs, start),
+            initial(),
             dt=dt,
             n_steps=n_steps,
             window_step=window_step,
@@ -495,7 +502,7 @@ def simulate(
         )
     # one process on one device: the instances are prepared here (a shard's worker
     # prepares its own share)
-    prep = prepared.prepared if prepared is not None else prepare_instances(model, inputs, start)
+    prep = initial()
     integ = BatchedRK4(kernel_spec(model), precision, dev, lanes=lanes, layout=layout)
     meta["lanes"] = integ.lanes
     meta["layout"] = integ.layout.describe()
