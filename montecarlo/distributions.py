@@ -43,6 +43,7 @@ __all__ = [
     "DistributionError",
     "Distribution",
     "clip_unit",
+    "ppf_columns",
 ]
 
 #: Uniform variates are clipped to [U_EPS, 1 - U_EPS] before any transform.
@@ -203,3 +204,48 @@ class Distribution:
     def to_dict(self) -> dict[str, float | str]:
         """The distribution as a plain dict (``distribution`` plus parameters)."""
         return {"distribution": self.kind, **dict(self.params)}
+
+
+#: kinds whose inverse CDF is elementwise arithmetic on ``u`` with scalar parameters: the
+#: columns of one such kind go through it as one array (:func:`ppf_columns`)
+_ELEMENTWISE = ("normal", "uniform", "halfnormal", "rayleigh", "phase")
+
+
+def ppf_columns(
+    dists: tuple[Distribution, ...] | list[Distribution], U: np.ndarray, columns: tuple[int, ...]
+) -> np.ndarray:
+    """The values (b, len(dists)) of ``dists`` at the uniform rows ``U`` (b, D): column
+    j is ``dists[j].ppf(U[:, columns[j]])``, or its fixed value where ``columns[j]`` is
+    negative. The columns of one elementwise kind are transformed together, with the
+    parameters as row vectors: the same operations on every element as one
+    :meth:`Distribution.ppf` call a column, so the same values bit for bit, at a fraction
+    of the calls (a study's pitch block alone has a thousand columns)."""
+    b = U.shape[0]
+    out = np.empty((b, len(dists)))
+    groups: dict[str, list[int]] = {}
+    for j, (col, d) in enumerate(zip(columns, dists, strict=True)):
+        if col < 0:
+            out[:, j] = d.p("value")
+        elif d.kind in _ELEMENTWISE:
+            groups.setdefault(d.kind, []).append(j)
+        else:
+            out[:, j] = d.ppf(U[:, col])
+    for kind, idx in groups.items():
+        u = clip_unit(U[:, [columns[j] for j in idx]])
+
+        def par(name: str, idx: list[int] = idx) -> np.ndarray:
+            return np.array([dists[j].p(name) for j in idx], dtype=np.float64)
+
+        if kind == "normal":
+            x = par("mean") + par("sd") * special.ndtri(u)
+        elif kind == "uniform":
+            lo, hi = par("low"), par("high")
+            x = lo + (hi - lo) * u
+        elif kind == "halfnormal":
+            x = par("sd") * special.ndtri(0.5 + 0.5 * u)
+        elif kind == "rayleigh":
+            x = par("sd") * np.sqrt(-2.0 * np.log1p(-u))
+        else:  # phase
+            x = 2.0 * math.pi * u
+        out[:, idx] = x
+    return out

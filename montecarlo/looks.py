@@ -35,6 +35,7 @@ __all__ = [
     "next_look",
     "launches",
     "part_wave_first",
+    "budget_spent",
     "execute_sequential",
     "LookData",
 ]
@@ -147,6 +148,20 @@ def look_ranges(prep: Prepared, held: Sequence[tuple[int, int]]) -> list[tuple[i
             out.append((pos, lo + target))
     out = [(a, b) for a, b in out if a < b]
     return out or None
+
+
+def budget_spent(prep: Prepared, held: Sequence[tuple[int, int]]) -> bool:
+    """Whether every cell of a sequential study holds its budget (the last planned look
+    size, ``StatisticsSpec.look_sizes``) among ``held``, the disjoint (start, stop)
+    ranges of the batches done: then no look can follow, whatever the decisions."""
+    st = prep.study
+    n_pp = prep.design.n_per_point
+    budget = st.statistics.look_sizes(st.instances_per_point)[-1]
+    for p in range(prep.design.n_points):
+        lo, hi = p * n_pp, p * n_pp + budget
+        if sum(max(0, min(b, hi) - max(a, lo)) for a, b in held) < budget:
+            return False
+    return True
 
 
 def next_look(prep: Prepared, ds: Any) -> list[tuple[int, int]]:
@@ -275,8 +290,14 @@ def execute_sequential(
     met = False
     try:
         while True:
-            ranges = look_ranges(prep, data.spans())
+            held = data.spans()
+            ranges = look_ranges(prep, held)
             if ranges is None:
+                if budget_spent(prep, held):
+                    # no cell can grow: the stopping rule holds whatever the decisions
+                    # (which the summary and the report take from the store)
+                    met = True
+                    break
                 with profile.phase("decide"):
                     ranges = next_look(prep, data.dataset())
                 if not ranges:

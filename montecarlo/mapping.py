@@ -62,7 +62,7 @@ import numpy as np
 from warp_scsg import iso1328
 from warp_scsg.excitation import pitch_flank_count
 
-from .distributions import Distribution
+from .distributions import Distribution, ppf_columns
 from .names import MEMBER_NAMES, MESH_MEMBERS, MESH_NAMES, MESH_STAGE, N_MESH
 from .study import VARY_QUANTITIES, Study
 
@@ -375,9 +375,7 @@ class MappingPlan:
         flank_phase: np.ndarray | None = None
         thickness: np.ndarray | None = None
         for blk in self.blocks:
-            vals = np.empty((b, len(blk.columns)))
-            for j, (col, dist) in enumerate(zip(blk.columns, blk.dists, strict=True)):
-                vals[:, j] = dist.p("value") if col < 0 else dist.ppf(U[:, col])
+            vals = ppf_columns(blk.dists, U, blk.columns)
             if blk.kind == "flank_amplitude":
                 flank_amp = vals  # (b, n_flanks) [m], fundamental amplitude
             elif blk.kind == "flank_phase":

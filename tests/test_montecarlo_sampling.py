@@ -10,7 +10,7 @@ from scipy import stats
 
 import warp_scsg
 from warp_scsg.montecarlo import mapping, sampling
-from warp_scsg.montecarlo.distributions import Distribution, DistributionError
+from warp_scsg.montecarlo.distributions import Distribution, DistributionError, ppf_columns
 from warp_scsg.montecarlo.study import loads_study
 
 
@@ -155,3 +155,31 @@ def test_fresh_entropy():
     assert a != b and a > 2**64
     ss = sampling.block_seed(a, 0)
     assert ss.entropy == a and ss.spawn_key == (1, 0)
+
+
+def test_ppf_columns_is_one_ppf_call_a_column_bit_for_bit():
+    """The columns of one elementwise kind go through the inverse CDF together; every
+    value is the very one of the column's own Distribution.ppf call (a fixed value where
+    the column index is negative)."""
+    D = Distribution.make
+    dists = (
+        D("normal", mean=0.0, sd=1.3e-6),
+        D("normal", mean=1.0, sd=0.05),
+        D("truncnormal", mean=1.0, sd=0.1, low=0.7, high=1.3),
+        D("uniform", low=-2.0e-6, high=3.0e-6),
+        D("lognormal", median=2.0, sigma=0.3),
+        D("halfnormal", sd=4e-6),
+        D("rayleigh", sd=5e-6),
+        D("phase"),
+        D("fixed", value=0.25),
+        D("fixed", value=7.0),
+        D("phase"),
+    )
+    columns = (3, 0, 5, 1, 2, 4, 7, 6, 8, -1, 9)
+    U = np.random.default_rng(7).random((257, 10))
+    U[0, :] = 0.0  # the clipped ends
+    U[1, :] = 1.0
+    got = ppf_columns(dists, U, columns)
+    for j, (col, d) in enumerate(zip(columns, dists, strict=True)):
+        want = np.full(U.shape[0], d.p("value")) if col < 0 else d.ppf(U[:, col])
+        assert np.array_equal(got[:, j], want), (j, d.kind)

@@ -304,3 +304,22 @@ def test_part_wave_runs_first_as_a_launch_of_its_own():
     assert part_wave_first([cells], 556 * 6) == [cells]
     # one range cannot be split: unchanged
     assert part_wave_first([[(0, 10_008)]], 8448) == [[(0, 10_008)]]
+
+
+def test_budget_spent_needs_every_cell_at_its_last_look():
+    """Cells of 12 slots, looks 4, 8, 12: spent only once every cell holds all 12 (the
+    ranges of its batches, in any split), so the final decision can be skipped."""
+    from types import SimpleNamespace
+
+    from warp_scsg.montecarlo.looks import budget_spent
+
+    stats = SimpleNamespace(look_sizes=lambda first: (4, 8, 12))
+    prep = SimpleNamespace(
+        study=SimpleNamespace(statistics=stats, instances_per_point=4),
+        design=SimpleNamespace(n_per_point=12, n_points=2),
+    )
+    assert budget_spent(prep, [(0, 12), (12, 24)])
+    assert budget_spent(prep, [(0, 4), (4, 12), (12, 20), (20, 24)])
+    assert not budget_spent(prep, [(0, 12), (12, 20)])  # cell 1 at its second look
+    assert not budget_spent(prep, [(0, 12)])
+    assert not budget_spent(prep, [(0, 4), (8, 12), (12, 24)])  # a gap in cell 0

@@ -18,8 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eig, eigh
-from scipy.optimize import linear_sum_assignment
 
 from .assembly import Model, lin_parker_terms
 
@@ -55,6 +53,10 @@ class Modes:
 
 def _modes(K: np.ndarray, M: np.ndarray) -> Modes:
     """Undamped modes of (K, M); ``M`` the diagonal (n,) or the full matrix (n, n)."""
+    # SciPy loads where it is used: the package's import (and the command line's start)
+    # does not pay for it
+    from scipy.linalg import eigh
+
     w2, v = eigh(K, np.diag(M) if np.ndim(M) == 1 else M)
     w2 = np.where(w2 < 0, 0.0, w2)
     f = np.sqrt(w2) / (2 * math.pi)
@@ -128,6 +130,9 @@ def modal_damping(
     A[:n, n:] = np.eye(n)
     A[n:, :n] = -Minv @ K
     A[n:, n:] = -Minv @ C
+    from scipy.linalg import eig
+    from scipy.optimize import linear_sum_assignment
+
     lam, X = eig(A)
     # oscillating modes: one of each conjugate pair; rigid modes sit at lambda = 0
     tiny = 2 * math.pi * 1e-3
