@@ -60,6 +60,7 @@ __all__ = [
     "check_lanes",
     "fit_layout",
     "occupancy",
+    "prepare_source",
 ]
 
 _MODULES: dict[tuple[str, str], object] = {}
@@ -246,16 +247,36 @@ def fit_layout(
     return ONE_THREAD
 
 
-def _load_module(spec: KernelSpec, precision: str, layout: KernelVariant = ONE_THREAD):
+def _load_module(
+    spec: KernelSpec, precision: str, layout: KernelVariant = ONE_THREAD, init: bool = True
+):
     key = (spec.digest(), precision, layout)
     if key in _MODULES:
         return _MODULES[key]
-    _wp()
+    if init:
+        _wp()
+    else:
+        import warp  # noqa: F401 - the module's decorators need Warp imported, not started
     name = layout.module_name(spec, precision)
     src = layout.source(spec, precision, RK4)
     mod = import_kernel_source(name, src, kernel_source_dir())
     _MODULES[key] = mod
     return mod
+
+
+def prepare_source(
+    spec: KernelSpec, precision: str = "fp32", lanes: int = LANES, layout: str = "default"
+) -> None:
+    """Generate and import the kernel module that a :class:`BatchedRK4` of ``lanes``
+    threads an instance and ``layout`` loads, without starting Warp's devices: the part
+    of a first load that needs no device (the source, its parse by Warp's decorators),
+    for a helper thread while the CUDA driver starts. The load that follows builds or
+    reads the device code only. (A device whose shared memory does not hold the
+    layout's tiles loads a smaller layout, generated then.)"""
+    lane_layout(layout)  # a ValueError naming the layouts
+    variant = named_variant(check_lanes(lanes), layout if lanes > 1 else None)
+    with _LOAD_LOCK:
+        _load_module(spec, precision, variant, init=False)
 
 
 def import_kernel_source(name: str, src: str, folder: Path) -> types.ModuleType:

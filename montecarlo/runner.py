@@ -452,7 +452,7 @@ def run_study(
     asked = opts.device or st.simulation.device
     device = _resolving(asked) if local else None
     prep = prepare(st, entropy=entropy)
-    wave = _wave_ahead(device, prep, opts.precision) if device is not None else None
+    wave = _wave_ahead(device, prep, opts.precision, asked) if device is not None else None
     client, close = _cluster(opts.scheduler, opts.cluster)
     try:
         dev = device() if device is not None else _device_for(asked, client)
@@ -527,11 +527,14 @@ def _instances_per_wave(prep: Prepared, device: str, precision: str) -> int | No
 
 
 def _wave_ahead(
-    device: Callable[[], str], prep: Prepared, precision: str | None
+    device: Callable[[], str], prep: Prepared, precision: str | None, asked: str = "auto"
 ) -> Callable[[], int | None]:
     """:func:`_instances_per_wave` on a helper thread once ``device`` (``_resolving``'s
     call) gives the device: the study's kernel loads there while this thread creates
-    the store and draws the first launch's inputs. The returned call gives the wave."""
+    the store and draws the first launch's inputs. Where ``asked`` probably is one CUDA
+    device (``devices.one_cuda_likely``), the kernel's source is generated and imported
+    first (``warp_scsg.simulate.prepare_kernel``), while the CUDA driver starts. The
+    returned call gives the wave."""
     import threading
     from concurrent.futures import Future
 
@@ -540,6 +543,8 @@ def _wave_ahead(
     def work() -> None:
         wave = None
         try:
+            if devices.one_cuda_likely(asked):
+                _prepare_kernel(prep, precision)
             dev = device()
             prec = "fp64" if dev == "numpy" else (precision or prep.study.simulation.precision)
             wave = _instances_per_wave(prep, dev, prec)
@@ -551,6 +556,22 @@ def _wave_ahead(
     # a daemon thread: a run that stops early does not wait at exit for a kernel build
     threading.Thread(target=work, name="scsg-kernel", daemon=True).start()
     return fut.result
+
+
+def _prepare_kernel(prep: Prepared, precision: str | None) -> None:
+    """The study's CUDA kernel generated and imported ahead of the device's start
+    (``warp_scsg.simulate.prepare_kernel``); a failure is left to the launch, which
+    meets it again and says why."""
+    from warp_scsg.simulate import prepare_kernel
+
+    try:
+        prepare_kernel(
+            prep.params,
+            precision=precision or prep.study.simulation.precision,
+            layout=prep.study.simulation.layout,
+        )
+    except Exception:  # noqa: BLE001 - the launch reports it, with its context
+        pass
 
 
 def _device_for(asked: str, client: Any) -> str:

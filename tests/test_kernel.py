@@ -182,3 +182,19 @@ def test_memory_estimate_refuses_what_cannot_fit(params, model, monkeypatch):
             divergence=1e-3,
         )
     assert rk4.estimate_bytes(1000, 316, "fp32") > 1000 * 4 * 141
+
+
+def test_prepare_kernel_imports_the_module_a_cuda_load_takes(params):
+    """simulate.prepare_kernel generates and imports, with no device, the very module
+    that the 4-lane load of that layout then takes from the cache of modules."""
+    from warp_scsg.kernels import rk4
+    from warp_scsg.kernels.variants import named_variant
+    from warp_scsg.simulate import get_model, kernel_spec, prepare_kernel
+
+    spec = kernel_spec(get_model(params))
+    prepare_kernel(params, precision="fp32", layout="default")
+    key = (spec.digest(), "fp32", named_variant(rk4.LANES, "default"))
+    assert key in rk4._MODULES
+    assert rk4._load_module(spec, "fp32", key[2]) is rk4._MODULES[key]
+    with pytest.raises(ValueError, match="layout"):
+        prepare_kernel(params, layout="fastest")

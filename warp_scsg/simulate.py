@@ -53,6 +53,7 @@ __all__ = [
     "StepTooLargeError",
     "stability_limit",
     "instances_per_wave",
+    "prepare_kernel",
     "prepare_start",
     "PreparedStart",
     "LAYOUT_PRESETS",
@@ -181,6 +182,20 @@ def instances_per_wave(
         return None
     integ = BatchedRK4(kernel_spec(get_model(params)), precision, dev, lanes=lanes, layout=layout)
     return integ.instances_per_wave()
+
+
+def prepare_kernel(
+    params: GearboxParams, *, precision: str = "fp32", layout: str = "default"
+) -> None:
+    """Generate and import the CUDA kernel that :func:`simulate` of ``params`` with this
+    ``precision`` and ``layout`` loads on a CUDA device, without starting a device: a
+    caller may do it on a helper thread while the CUDA driver starts (Warp's import and
+    initialisation), so that the first launch waits only for the device code's build or
+    read from the kernel cache. Does nothing that :func:`simulate` would not do."""
+    from .kernels.rk4 import LANES, prepare_source
+
+    check_layout_name(layout)
+    prepare_source(kernel_spec(get_model(params)), precision, LANES, layout)
 
 
 def kernel_spec(model: Model) -> KernelSpec:
