@@ -53,8 +53,9 @@ MAX_GPU_BATCH = 65_536
 #: Rough device memory per instance of the fp32 kernel [bytes] (states, inputs,
 #: accumulators, with margin); used to size GPU batches.
 BYTES_PER_INSTANCE = 16_384
-#: threads that write the batches of one launch side by side
-WRITE_THREADS = 4
+#: threads that write the batches of one launch side by side, at most (and at most one a
+#: usable core): a batch's compression, hashing and syncing release the GIL
+WRITE_THREADS = 8
 
 
 class StudyFailed(RuntimeError):
@@ -414,7 +415,10 @@ class Batches:
             if len(ranges) > 1:
                 from concurrent.futures import ThreadPoolExecutor
 
-                with ThreadPoolExecutor(min(WRITE_THREADS, len(ranges))) as ex:
+                from warp_scsg.devices import usable_cores
+
+                threads = min(WRITE_THREADS, len(ranges), max(usable_cores(), 2))
+                with ThreadPoolExecutor(threads) as ex:
                     out = list(ex.map(one, range(len(ranges))))
             else:
                 out = [one(0)]

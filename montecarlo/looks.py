@@ -11,6 +11,7 @@ the next look's launch runs while the writer still writes the last one's batches
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -51,8 +52,9 @@ class LookData:
     def __init__(self, prep: Prepared, store: StudyStore, finished: Sequence[BatchInfo]):
         self.prep = prep
         self.store = store
-        #: (start, stop) -> the range's Dataset (statistics, sweep point, coordinates),
-        #: or None while it is only in the store
+        #: (start, stop) -> the range's Dataset (statistics, sweep point, coordinates);
+        #: None while it is only in the store; (launch, slice) while it is a slice of a
+        #: launch computed here, made a Dataset when a decision first reads it
         self._parts: dict[tuple[int, int], Any] = {(b.start, b.stop): None for b in finished}
 
     def spans(self) -> list[tuple[int, int]]:
@@ -66,26 +68,33 @@ class LookData:
         self._parts[span] = ds
 
     def add(self, c: Computed) -> None:
-        """The ranges of a launch computed here, with their statistics."""
-        prep = self.prep
+        """The ranges of a launch computed here, with their statistics (kept as slices of
+        the launch: the last look of a study, after which nothing is decided, builds no
+        Dataset of them). Of the inputs only the sweep values are kept."""
+        keep = ("traction_speed", "coal_hardness")
+        c = dataclasses.replace(c, inputs={k: c.inputs[k] for k in keep})
         pos = 0
         for a, b in c.ranges:
-            sl = slice(pos, pos + (b - a))
+            self._put((a, b), (c, slice(pos, pos + (b - a))))
             pos += b - a
-            part = c.instances[sl]
-            where = {
-                k: rows_of(c.inputs[k], sl, c.instances.size)
-                for k in ("traction_speed", "coal_hardness")
-            }
-            ds = batch_dataset(
-                part,
-                {k: v[sl] for k, v in c.stats.items()},
-                where,
-                prep.design.point_of(part),
-                prep.design.sample_of(part),
-                design=prep.design_coords(part),
-            )
-            self._put((a, b), _outputs(ds))
+
+    def _computed(self, c: Computed, sl: slice) -> Any:
+        """The Dataset a decision reads of slice ``sl`` of launch ``c``."""
+        prep = self.prep
+        part = c.instances[sl]
+        where = {
+            k: rows_of(c.inputs[k], sl, c.instances.size)
+            for k in ("traction_speed", "coal_hardness")
+        }
+        ds = batch_dataset(
+            part,
+            {k: v[sl] for k, v in c.stats.items()},
+            where,
+            prep.design.point_of(part),
+            prep.design.sample_of(part),
+            design=prep.design_coords(part),
+        )
+        return _outputs(ds)
 
     def recorded(self, info: BatchInfo) -> None:
         """A batch committed to the store by someone else (a Dask worker)."""
@@ -103,6 +112,8 @@ class LookData:
             if ds is None:
                 got = open_zarr(self.store.path / "batches" / batch_name(*span) / DATA)
                 self._parts[span] = _outputs(got)
+            elif isinstance(ds, tuple):
+                self._parts[span] = self._computed(*ds)
         parts = [self._parts[s] for s in self.spans()]
         if len(parts) == 1:
             return parts[0]
