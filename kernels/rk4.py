@@ -61,6 +61,7 @@ __all__ = [
     "fit_layout",
     "occupancy",
     "prepare_source",
+    "estimated_instances_per_wave",
 ]
 
 _MODULES: dict[tuple[str, str], object] = {}
@@ -277,6 +278,34 @@ def prepare_source(
     variant = named_variant(check_lanes(lanes), layout if lanes > 1 else None)
     with _LOAD_LOCK:
         _load_module(spec, precision, variant, init=False)
+
+
+#: registers a thread of every 4-lane kernel build (the compiler's cap: each spills)
+_LANE_REGISTERS = 255
+
+
+def estimated_instances_per_wave(
+    spec: KernelSpec, precision: str, device: str, layout: str = "default", lanes: int = LANES
+) -> int | None:
+    """Instances a CUDA ``device`` runs at once with the ``lanes``-lane ``layout`` kernel,
+    estimated without loading it: its SMs x the blocks an SM holds (:func:`occupancy` at
+    the 255 registers a thread that every lane build uses, and the layout's tiles) x the
+    32 instances a block; None on the CPU. :meth:`BatchedRK4.instances_per_wave` gives
+    the loaded kernel's own count."""
+    if not device.startswith("cuda") or lanes < 2:
+        return None
+    wp = _wp()
+    lane_layout(layout)
+    variant = named_variant(check_lanes(lanes), layout)
+    limit = int(wp.get_device(device).max_shared_memory_per_block) - _STATIC_SMEM
+    variant = fit_layout(spec, precision, variant, limit)
+    if variant.lanes < 2:
+        return None
+    occ = occupancy(
+        _LANE_REGISTERS, 0, WARP_SIZE * variant.lanes, variant.shared_bytes(spec, precision)
+    )
+    sms = max(int(wp.get_device(device).sm_count), 1)
+    return sms * max(int(occ["blocks_per_sm"]), 1) * WARP_SIZE
 
 
 def import_kernel_source(name: str, src: str, folder: Path) -> types.ModuleType:

@@ -347,9 +347,8 @@ def execute_sequential(
                 size = n_look  # one launch a look: the CPU path spreads it over its cores
             todo = launches(ranges, size)
             if batch_size <= 0 and wave is not None:
-                with profile.phase("compile"):  # the kernel loads on a helper thread
-                    per_wave = wave()
-                todo = part_wave_first(todo, per_wave)
+                # estimated without the kernel, which loads on a helper thread meanwhile
+                todo = part_wave_first(todo, wave())
             for k, launch in enumerate(todo):
                 if max_batches is not None and started >= max_batches:
                     return counts["computed"], counts["batches"], False

@@ -452,7 +452,8 @@ def run_study(
     asked = opts.device or st.simulation.device
     device = _resolving(asked) if local else None
     prep = prepare(st, entropy=entropy)
-    wave = _wave_ahead(device, prep, opts.precision, asked) if device is not None else None
+    if device is not None:
+        _kernel_ahead(device, prep, opts.precision, asked)
     client, close = _cluster(opts.scheduler, opts.cluster)
     try:
         dev = device() if device is not None else _device_for(asked, client)
@@ -465,7 +466,7 @@ def run_study(
             if StudyStore.is_store(out_p):  # raced with another creator
                 raise StoreError(f"{out_p}: another process created a store here meanwhile")
             store = StudyStore.create(out_p, _store_meta(prep, dev, prec))
-            return _finish(prep, store, dev, prec, opts, t0, client, wave)
+            return _finish(prep, store, dev, prec, opts, t0, client)
     finally:
         close()
 
@@ -512,50 +513,62 @@ def _once(fn: Callable[[], int | None]) -> Callable[[], int | None]:
 
 
 def _instances_per_wave(prep: Prepared, device: str, precision: str) -> int | None:
-    """The CUDA device's instances a wave for the study's kernel (None on the CPU, or
-    where the kernel does not load: the launch that follows then says why)."""
+    """The CUDA device's instances a wave for the study's kernel, estimated from the
+    device and the layout without loading the kernel (``instances_per_wave(...,
+    estimate=True)``); None on the CPU, or where the estimate fails (the launch that
+    follows then says why)."""
     if not device.startswith("cuda"):
         return None
     from warp_scsg.simulate import instances_per_wave
 
     try:
         return instances_per_wave(
-            prep.params, device=device, precision=precision, layout=prep.study.simulation.layout
+            prep.params,
+            device=device,
+            precision=precision,
+            layout=prep.study.simulation.layout,
+            estimate=True,
         )
     except Exception:  # noqa: BLE001 - simulate raises it again, with its context
         return None
 
 
-def _wave_ahead(
+def _kernel_ahead(
     device: Callable[[], str], prep: Prepared, precision: str | None, asked: str = "auto"
-) -> Callable[[], int | None]:
-    """:func:`_instances_per_wave` on a helper thread once ``device`` (``_resolving``'s
-    call) gives the device: the study's kernel loads there while this thread creates
-    the store and draws the first launch's inputs. Where ``asked`` probably is one CUDA
-    device (``devices.one_cuda_likely``), the kernel's source is generated and imported
-    first (``warp_scsg.simulate.prepare_kernel``), while the CUDA driver starts. The
-    returned call gives the wave."""
+) -> None:
+    """The study's kernel made ready on a helper thread while this thread draws the
+    design, creates the store and draws the first launch's inputs: where ``asked``
+    probably is one CUDA device (``devices.one_cuda_likely``), its source generated and
+    imported (``warp_scsg.simulate.prepare_kernel``) while the CUDA driver starts; once
+    ``device`` (``_resolving``'s call) gives a CUDA device, the kernel loaded there (read
+    from the kernel cache, or built), which the first launch waits for."""
     import threading
-    from concurrent.futures import Future
-
-    fut: Future[int | None] = Future()
 
     def work() -> None:
-        wave = None
         try:
             if devices.one_cuda_likely(asked):
                 _prepare_kernel(prep, precision)
             dev = device()
-            prec = "fp64" if dev == "numpy" else (precision or prep.study.simulation.precision)
-            wave = _instances_per_wave(prep, dev, prec)
         except Exception:  # noqa: BLE001 - the caller's own device() raises it
-            wave = None
-        finally:  # whatever happens here, the caller's wait ends
-            fut.set_result(wave)
+            return
+        if dev.startswith("cuda") and "," not in dev:
+            _load_kernel(prep, dev, precision or prep.study.simulation.precision)
 
     # a daemon thread: a run that stops early does not wait at exit for a kernel build
     threading.Thread(target=work, name="scsg-kernel", daemon=True).start()
-    return fut.result
+
+
+def _load_kernel(prep: Prepared, device: str, precision: str) -> None:
+    """The study's kernel loaded on ``device`` (``warp_scsg.simulate.instances_per_wave``
+    loads the one ``simulate`` then takes); a failure is left to the launch."""
+    from warp_scsg.simulate import instances_per_wave
+
+    try:
+        instances_per_wave(
+            prep.params, device=device, precision=precision, layout=prep.study.simulation.layout
+        )
+    except Exception:  # noqa: BLE001 - the launch reports it, with its context
+        pass
 
 
 def _prepare_kernel(prep: Prepared, precision: str | None) -> None:
@@ -650,11 +663,10 @@ def _finish(
     opts: RunOptions,
     t0: float,
     client: Any = None,
-    wave: Callable[[], int | None] | None = None,
 ) -> RunReport:
     """The common tail of a run and a resume: compute what the store misses on
     ``dev`` in ``prec`` and report it (``t0``: the call's start, ``perf_counter``;
-    ``wave``: :func:`_wave_ahead`'s call, else the device's wave is found here)."""
+    the device's wave is estimated here, :func:`_instances_per_wave`)."""
     log: list[str] = []
     profile = StudyProfile()
     profile.add("prepare", time.perf_counter() - t0)
@@ -672,7 +684,7 @@ def _finish(
         log=log,
         profile=profile,
         client=client,
-        wave=wave or _once(lambda: _instances_per_wave(prep, dev, prec)),
+        wave=_once(lambda: _instances_per_wave(prep, dev, prec)),
     )
     with profile.phase("finish"):
         fin = store.scan()

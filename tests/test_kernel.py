@@ -198,3 +198,27 @@ def test_prepare_kernel_imports_the_module_a_cuda_load_takes(params):
     assert rk4._load_module(spec, "fp32", key[2]) is rk4._MODULES[key]
     with pytest.raises(ValueError, match="layout"):
         prepare_kernel(params, layout="fastest")
+
+
+def test_the_wave_estimate_of_an_h100_is_two_blocks_an_sm(params, monkeypatch):
+    """The wave estimated without a kernel: on an sm_90 card of 132 SMs (227 KB of
+    shared memory a block) a 4-lane kernel at 255 registers holds two blocks of 32
+    instances an SM, whichever layout (registers bound both), so 8448; None on the CPU
+    and for one thread per instance."""
+    from types import SimpleNamespace
+
+    from warp_scsg.kernels import rk4
+    from warp_scsg.simulate import get_model, instances_per_wave, kernel_spec
+
+    spec = kernel_spec(get_model(params))
+    assert rk4.estimated_instances_per_wave(spec, "fp32", "cpu") is None
+    assert instances_per_wave(params, device="cpu", estimate=True) is None
+    card = SimpleNamespace(sm_count=132, max_shared_memory_per_block=232_448)
+    monkeypatch.setattr(rk4, "_wp", lambda: SimpleNamespace(get_device=lambda d: card))
+    for layout in ("default", "throughput"):
+        assert rk4.estimated_instances_per_wave(spec, "fp32", "cuda:0", layout) == 8448
+    assert rk4.estimated_instances_per_wave(spec, "fp32", "cuda:0", "default", lanes=1) is None
+    # a card whose blocks cannot hold the tiles runs one thread per instance: no estimate
+    small = SimpleNamespace(sm_count=132, max_shared_memory_per_block=48 * 1024)
+    monkeypatch.setattr(rk4, "_wp", lambda: SimpleNamespace(get_device=lambda d: small))
+    assert rk4.estimated_instances_per_wave(spec, "fp32", "cuda:0", "default") is None

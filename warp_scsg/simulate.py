@@ -165,6 +165,7 @@ def instances_per_wave(
     precision: str = "fp32",
     layout: str = "default",
     lanes: int | None = None,
+    estimate: bool = False,
 ) -> int | None:
     """Instances of this gearbox the device integrates at once [-] (its SMs x the blocks
     of the kernel an SM holds x the instances a block), or None on the CPU, the NumPy
@@ -172,15 +173,21 @@ def instances_per_wave(
     of more runs in waves, the last one part-full and nearly as long as a full one, so a
     caller that splits its instances into launches may give the part-wave a launch of
     its own. Loads (builds on first use) the kernel that :func:`simulate` then reuses
-    with the same arguments, so it may also warm the kernel on a helper thread."""
-    from .kernels.rk4 import BatchedRK4
+    with the same arguments, so it may also warm the kernel on a helper thread; with
+    ``estimate`` it loads nothing and counts the blocks an SM holds from the layout's
+    tiles at the 255 registers a thread of every lane build
+    (``kernels.rk4.estimated_instances_per_wave``; one thread per instance: None)."""
+    from .kernels.rk4 import LANES, BatchedRK4, estimated_instances_per_wave
 
     check_layout_name(layout)
     dev = resolve_device(device)
     if not dev.startswith("cuda") or "," in dev:
         # several devices run in worker processes, each with its own share and kernel
         return None
-    integ = BatchedRK4(kernel_spec(get_model(params)), precision, dev, lanes=lanes, layout=layout)
+    spec = kernel_spec(get_model(params))
+    if estimate:
+        return estimated_instances_per_wave(spec, precision, dev, layout, lanes or LANES)
+    integ = BatchedRK4(spec, precision, dev, lanes=lanes, layout=layout)
     return integ.instances_per_wave()
 
 
