@@ -241,6 +241,22 @@ class StudyStore:
                 return None
         return hashlib.sha256(text.encode()).hexdigest()
 
+    def _verify_all(self, dirs: list[Path]) -> dict[Path, str | None]:
+        """:meth:`verify_dir` of every directory of ``dirs`` (a missing or plain file:
+        None), side by side on a few threads: hashing releases the GIL."""
+        from warp_scsg.devices import usable_cores
+
+        def one(d: Path) -> str | None:
+            return self.verify_dir(d) if d.is_dir() else None
+
+        threads = min(8, max(usable_cores(), 1), len(dirs))
+        if threads <= 1:
+            return {d: one(d) for d in dirs}
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(threads, thread_name_prefix="scsg-verify") as ex:
+            return dict(zip(dirs, ex.map(one, dirs), strict=True))
+
     def scan(self, repair: bool = False) -> list[BatchInfo]:
         """Finished, verified batches, sorted by start.
 
@@ -254,6 +270,7 @@ class StudyStore:
         found: dict[str, BatchInfo] = {}
         bdir = self.path / "batches"
         names = sorted(os.listdir(bdir)) if bdir.is_dir() else []
+        digests = self._verify_all([bdir / n for n in names if _BATCH_RE.match(n)])
         for name in names:
             d = bdir / name
             m = _BATCH_RE.match(name)
@@ -261,7 +278,7 @@ class StudyStore:
                 self.log.append(f"unexpected entry batches/{name} ignored")
                 continue
             start, stop = int(m.group(1)), int(m.group(2))
-            digest = self.verify_dir(d)
+            digest = digests[d]
             entry = manifest.get(name)
             bad = None
             if digest is None:
