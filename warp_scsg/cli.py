@@ -14,6 +14,7 @@ exit status, never a traceback.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -285,6 +286,12 @@ def main(argv: list[str] | None = None) -> int:
         note = getattr(args, "interrupted", None)
         print(f"scsg: error: interrupted{'; ' + note if note else ''}", file=sys.stderr)
         return 130
+    finally:
+        # the process ends next: its last collection would walk every object the
+        # command made (Warp's parse of a kernel alone is millions), a second or more;
+        # frozen, the exit skips that walk (atexit handlers and flushes still run)
+        if argv is None:
+            gc.freeze()
 
 
 if __name__ == "__main__":  # pragma: no cover
