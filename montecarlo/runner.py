@@ -364,15 +364,22 @@ def _execute_on_cluster(
 
 # ------------------------------------------------------------------ public
 def _require_store_packages() -> None:
-    """Refuse up front when the store's packages are missing (before anything runs)."""
+    """Refuse up front when the store's packages are missing (before anything runs).
+    They are found, not imported: a run imports xarray at its first write and zarr only
+    where a store is read or a Dataset needs xarray's own Zarr writer, a second of
+    imports off the way to the first launch."""
+    from importlib.util import find_spec
+
     for mod in ("xarray", "zarr"):
         try:
-            __import__(mod)
-        except ImportError:
+            found = find_spec(mod) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
             raise StoreError(
                 f"the result store needs the '{mod}' package, which is not installed "
                 f"(pip install {mod})"
-            ) from None
+            )
 
 
 def _check_layout(layout: object) -> None:

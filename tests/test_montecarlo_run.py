@@ -160,6 +160,17 @@ def test_run_refuses_an_existing_store(base_store, tmp_path):
         run(tiny(), tmp_path / "full")
 
 
+def test_run_refuses_a_missing_store_package_before_any_store(monkeypatch, tmp_path):
+    """The store's packages are looked for, not imported, before a store is created; a
+    missing one is a StoreError naming it, and no store is left."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "zarr", None)  # what a missing package finds
+    with pytest.raises(StoreError, match="needs the 'zarr' package"):
+        run(tiny(), tmp_path / "s")
+    assert not (tmp_path / "s" / "store.json").exists()
+
+
 def _patched(monkeypatch, hook):
     real = warp_scsg.simulate
 
