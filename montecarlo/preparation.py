@@ -16,12 +16,19 @@ from typing import Any
 
 import numpy as np
 
+from warp_scsg.devices import usable_cores
+
 from .mapping import MappingPlan, build_plan
 from .sampling import Design, build_design, design_layout, fresh_entropy
 from .store import StoreError, StudyStore
 from .study import Study, StudyError, loads_study, one_line
 
 __all__ = ["Prepared", "prepare", "load_prepared", "load_params", "model_fingerprint"]
+
+#: instances a host thread draws at once (:meth:`Prepared.inputs_for`), and the threads
+#: at most: below a block, one call on the caller's thread
+INPUT_BLOCK = 512
+INPUT_THREADS = 8
 
 
 @dataclass(frozen=True)
@@ -59,8 +66,24 @@ class Prepared:
         }
 
     def inputs_for(self, instances: np.ndarray) -> dict[str, np.ndarray]:
-        """Input arrays (leading axis len(instances)) of global instance indices."""
+        """Input arrays (leading axis len(instances)) of global instance indices.
+
+        An instance's inputs are a function of its row alone, so a long list is drawn in
+        blocks of :data:`INPUT_BLOCK` on a few host threads (the inverse CDFs and the
+        pitch sums release the GIL) and joined in order: the same arrays, bit for bit
+        (``tests/test_montecarlo_sampling.py``)."""
         inst = np.asarray(instances, dtype=np.int64)
+        threads = min(INPUT_THREADS, usable_cores(), -(-inst.size // INPUT_BLOCK))
+        if threads <= 1:
+            return self._inputs_of(inst)
+        from concurrent.futures import ThreadPoolExecutor
+
+        blocks = [inst[a : a + INPUT_BLOCK] for a in range(0, inst.size, INPUT_BLOCK)]
+        with ThreadPoolExecutor(threads, thread_name_prefix="scsg-draw") as ex:
+            parts = list(ex.map(self._inputs_of, blocks))
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+    def _inputs_of(self, inst: np.ndarray) -> dict[str, np.ndarray]:
         U = self.design.rows(inst)
         pts = self.design.point_of(inst)
         ts = np.array([self.points[p][0] for p in pts], dtype=np.float64)

@@ -183,3 +183,23 @@ def test_ppf_columns_is_one_ppf_call_a_column_bit_for_bit():
     for j, (col, d) in enumerate(zip(columns, dists, strict=True)):
         want = np.full(U.shape[0], d.p("value")) if col < 0 else d.ppf(U[:, col])
         assert np.array_equal(got[:, j], want), (j, d.kind)
+
+
+def test_inputs_drawn_in_blocks_on_threads_are_one_call_bit_for_bit(monkeypatch):
+    """Prepared.inputs_for draws a long instance list in blocks on host threads and
+    joins them in order: every array equals the one call over all instances (the
+    default study's designs and tolerances, pitch tables included)."""
+    from warp_scsg.montecarlo import preparation
+    from warp_scsg.montecarlo.cli import _load
+
+    prep = preparation.prepare(_load(None, 20), entropy=11)
+    inst = np.arange(prep.design.n_instances)[::-1][:150]  # any order, several designs
+    monkeypatch.setattr(preparation, "INPUT_THREADS", 1)
+    whole = prep.inputs_for(inst)
+    monkeypatch.setattr(preparation, "INPUT_THREADS", 4)
+    monkeypatch.setattr(preparation, "INPUT_BLOCK", 16)
+    monkeypatch.setattr(preparation, "usable_cores", lambda: 4)
+    blocks = prep.inputs_for(inst)
+    assert set(blocks) == set(whole) and "pitch_deviation" in whole
+    for k, v in whole.items():
+        assert blocks[k].shape == v.shape and np.array_equal(blocks[k], v), k
