@@ -292,11 +292,11 @@ def estimated_instances_per_wave(
     the 255 registers a thread that every lane build uses, and the layout's tiles) x the
     32 instances a block; None on the CPU. :meth:`BatchedRK4.instances_per_wave` gives
     the loaded kernel's own count."""
-    if not device.startswith("cuda") or lanes < 2:
+    lane_layout(layout)  # a ValueError naming the layouts
+    if not device.startswith("cuda") or check_lanes(lanes) < 2:
         return None
     wp = _wp()
-    lane_layout(layout)
-    variant = named_variant(check_lanes(lanes), layout)
+    variant = named_variant(lanes, layout)
     limit = int(wp.get_device(device).max_shared_memory_per_block) - _STATIC_SMEM
     variant = fit_layout(spec, precision, variant, limit)
     if variant.lanes < 2:

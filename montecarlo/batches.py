@@ -53,8 +53,8 @@ MAX_GPU_BATCH = 65_536
 #: Rough device memory per instance of the fp32 kernel [bytes] (states, inputs,
 #: accumulators, with margin); used to size GPU batches.
 BYTES_PER_INSTANCE = 16_384
-#: threads that write the batches of one launch side by side, at most (and at most one a
-#: usable core): a batch's compression, hashing and syncing release the GIL
+#: threads that write the batches of one launch side by side, at most (and no more than
+#: the usable cores, or two): a batch's compression, hashing and syncing release the GIL
 WRITE_THREADS = 8
 
 

@@ -365,16 +365,23 @@ def _execute_on_cluster(
 # ------------------------------------------------------------------ public
 def _require_store_packages() -> None:
     """Refuse up front when the store's packages are missing (before anything runs).
-    They are found, not imported: a run imports xarray at its first write and zarr only
-    where a store is read or a Dataset needs xarray's own Zarr writer, a second of
-    imports off the way to the first launch."""
+    They are looked for, not imported: a run imports xarray at its first write and zarr
+    only where a store is read or a Dataset needs xarray's own Zarr writer, a second of
+    imports off the way to the first launch. (A package that is there but does not
+    import fails at the first write, with its ImportError; the store stays, to be
+    resumed once it imports.)"""
+    import sys
     from importlib.util import find_spec
 
     for mod in ("xarray", "zarr"):
-        try:
-            found = find_spec(mod) is not None
-        except (ImportError, ValueError):
-            found = False
+        held = sys.modules.get(mod, False)
+        if held is not False:
+            found = held is not None  # imported already, or blocked (None)
+        else:
+            try:
+                found = find_spec(mod) is not None
+            except (ImportError, ValueError):
+                found = False
         if not found:
             raise StoreError(
                 f"the result store needs the '{mod}' package, which is not installed "
@@ -488,7 +495,7 @@ def _cluster(scheduler: str | None, cluster: str | None) -> tuple[Any, Callable[
 
 
 def _resolving(asked: str) -> Callable[[], str]:
-    """The store's packages imported (:func:`_require_store_packages`) and ``asked``
+    """The store's packages looked for (:func:`_require_store_packages`) and ``asked``
     resolved (:func:`resolve_device`: Warp's import and the start of its devices, a CUDA
     context included) on a helper thread while the caller draws the design; the
     returned call gives the device, or raises what either raised (a missing package
@@ -543,8 +550,8 @@ def _instances_per_wave(prep: Prepared, device: str, precision: str) -> int | No
 def _kernel_ahead(
     device: Callable[[], str], prep: Prepared, precision: str | None, asked: str = "auto"
 ) -> None:
-    """The study's kernel made ready on a helper thread while this thread draws the
-    design, creates the store and draws the first launch's inputs: where ``asked``
+    """The study's kernel made ready on a helper thread while this thread creates the
+    store and draws the first launch's inputs: where ``asked``
     probably is one CUDA device (``devices.one_cuda_likely``), its source generated and
     imported (``warp_scsg.simulate.prepare_kernel``) while the CUDA driver starts; once
     ``device`` (``_resolving``'s call) gives a CUDA device, the kernel loaded there (read

@@ -160,11 +160,14 @@ def test_cpu_workers_end_with_their_parent(tmp_path):
 def test_one_cuda_likely_guesses_from_the_name_and_the_driver_files(monkeypatch):
     from warp_scsg import devices
 
+    monkeypatch.delenv("WARP_SCSG_NO_CUDA", raising=False)
     for name, want in (("cuda", True), ("cuda:1", True), ("cpu", False), ("numpy", False)):
         assert devices.one_cuda_likely(name) is want, name
     for many in ("all", "cuda:0,1"):
         assert not devices.one_cuda_likely(many)
-    monkeypatch.delenv("WARP_SCSG_NO_CUDA", raising=False)
+    monkeypatch.setenv("WARP_SCSG_NO_CUDA", "1")  # CUDA switched off: no name is likely
+    assert not devices.one_cuda_likely("cuda:0")
+    monkeypatch.delenv("WARP_SCSG_NO_CUDA")
     monkeypatch.setattr(devices.os.path, "exists", lambda p: p == "/dev/nvidiactl")
     assert devices.one_cuda_likely("auto")
     monkeypatch.setenv("WARP_SCSG_NO_CUDA", "1")

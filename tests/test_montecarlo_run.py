@@ -169,6 +169,11 @@ def test_run_refuses_a_missing_store_package_before_any_store(monkeypatch, tmp_p
     with pytest.raises(StoreError, match="needs the 'zarr' package"):
         run(tiny(), tmp_path / "s")
     assert not (tmp_path / "s" / "store.json").exists()
+    # a package held in sys.modules without a spec (a stub) counts as there
+    import types
+
+    monkeypatch.setitem(sys.modules, "zarr", types.ModuleType("zarr"))
+    runner._require_store_packages()
 
 
 def _patched(monkeypatch, hook):

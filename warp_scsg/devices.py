@@ -53,18 +53,18 @@ _NVIDIA_DRIVER_FILES = ("/dev/nvidiactl", "/proc/driver/nvidia/version")
 
 def one_cuda_likely(device: str) -> bool:
     """Whether ``device`` (a name :func:`check_device_name` accepts) probably resolves to
-    one CUDA device, as far as the host tells without starting Warp: "cuda" or "cuda:N",
-    or "auto" where CUDA is not switched off (``WARP_SCSG_NO_CUDA=1``) and the NVIDIA
-    driver's files are present. A guess, for work done ahead of the device's start
+    one CUDA device, as far as the host tells without starting Warp: where CUDA is not
+    switched off (``WARP_SCSG_NO_CUDA=1``), "cuda" or "cuda:N", or "auto" where the
+    NVIDIA driver's files are present. A guess, for work done ahead of the device's start
     (which :func:`resolve_device` decides); False for "cpu", "numpy" and several
     devices."""
     from .kernels.rk4 import NO_CUDA_ENV
 
+    if os.environ.get(NO_CUDA_ENV) == "1":
+        return False
     if device == "cuda" or re.fullmatch(r"cuda:\d+", device):
         return True
-    if device != "auto" or os.environ.get(NO_CUDA_ENV) == "1":
-        return False
-    return any(os.path.exists(f) for f in _NVIDIA_DRIVER_FILES)
+    return device == "auto" and any(os.path.exists(f) for f in _NVIDIA_DRIVER_FILES)
 
 
 def device_ids(device: str) -> tuple[int, ...]:

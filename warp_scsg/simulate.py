@@ -186,7 +186,9 @@ def instances_per_wave(
         return None
     spec = kernel_spec(get_model(params))
     if estimate:
-        return estimated_instances_per_wave(spec, precision, dev, layout, lanes or LANES)
+        return estimated_instances_per_wave(
+            spec, precision, dev, layout, LANES if lanes is None else lanes
+        )
     integ = BatchedRK4(spec, precision, dev, lanes=lanes, layout=layout)
     return integ.instances_per_wave()
 
