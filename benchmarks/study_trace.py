@@ -3,19 +3,19 @@
 ``python -m benchmarks.study_trace OUT_DIR [--label L] -- study run STUDY.toml --out S
 [options]`` runs the command line in this process with the runner's pieces wrapped
 (design, device start, kernel source and load, inputs and equilibrium start of each
-launch, the launches, the batch writes, the final scan) and writes
-``OUT_DIR/study_trace_<card or cpu>_<time>.json``: the result header and ``events``,
-one ``[thread, piece, start, end]`` each, in seconds from the process start (the
-``T0`` environment variable, ``date +%s.%N`` of the shell that starts the process;
-else this module's import). The wrappers add a few microseconds a call; the pieces a
-study calls thousands of times are not wrapped. It tells where the time between the
-profile's phases goes (docs/performance.md 8): which thread waits for which, what runs
-beside a launch. Nothing here changes what the run computes.
+launch, the launches, the batch writes, the final scan) and, when the command returns,
+writes ``OUT_DIR/study_trace_<card or cpu>_<time>.json``: the result header and
+``events``, one ``[thread, piece, start, end]`` each, in seconds from the process start
+(the ``T0`` environment variable, ``date +%s.%N`` of the shell that starts the process;
+else this module's import). The wrapped names are put back afterwards. The wrappers add
+a few microseconds a call; the pieces a study calls thousands of times are not wrapped.
+It tells where the time between the profile's phases goes (docs/performance.md 8):
+which thread waits for which, what runs beside a launch. Nothing here changes what the
+run computes.
 """
 
 from __future__ import annotations
 
-import atexit
 import functools
 import importlib
 import os
@@ -62,9 +62,11 @@ PIECES = [
 ]
 
 
-def _wrap(events: list[list[Any]], module: str, attr: str) -> bool:
-    """Replace ``module.attr`` (``Class.method`` allowed) by a timed call; False where
-    this tree has no such name."""
+def _wrap(
+    events: list[list[Any]], module: str, attr: str, undo: list[tuple[Any, str, Any]]
+) -> bool:
+    """Replace ``module.attr`` (``Class.method`` allowed) by a timed call, noting in
+    ``undo`` what to put back; False where this tree has no such name."""
     try:
         obj: Any = importlib.import_module(module)
         *owners, name = attr.split(".")
@@ -85,6 +87,7 @@ def _wrap(events: list[list[Any]], module: str, attr: str) -> bool:
                 [threading.current_thread().name, attr, round(t - T0, 4), round(end - T0, 4)]
             )
 
+    undo.append((obj, name, f))
     setattr(obj, name, timed)
     return True
 
@@ -106,31 +109,35 @@ def main(argv: list[str] | None = None) -> int:
     # the kernels' pieces first (a light import), then Warp's start as the command line
     # does first, then the Monte Carlo pieces, whose imports run beside that start
     first = [p for p in PIECES if p[0] == "warp_scsg.kernels.rk4"]
-    missing = [f"{m}:{a}" for m, a in first if not _wrap(events, m, a)]
-    if command[:2] in (["study", "run"], ["study", "resume"]):
-        cli._start_warp()
+    undo: list[tuple[Any, str, Any]] = []
+    missing = [f"{m}:{a}" for m, a in first if not _wrap(events, m, a, undo)]
+    from warp_scsg.kernels.rk4 import NO_CUDA_ENV
+
+    study_run = command[:2] in (["study", "run"], ["study", "resume"])
+    if study_run and "numpy" not in command and os.environ.get(NO_CUDA_ENV) != "1":
+        cli._start_warp()  # as warp_scsg.cli.main does
     rest = [p for p in PIECES if p not in first]
-    missing += [f"{m}:{a}" for m, a in rest if not _wrap(events, m, a)]
+    missing += [f"{m}:{a}" for m, a in rest if not _wrap(events, m, a, undo)]
     from benchmarks.environment import result_header, versions, write_result
 
     device = "cuda:0" if "cuda" in " ".join(command) else "cpu"
     what = "timeline of one scsg study run (thread, piece, start, end) [s]"
 
-    def dump() -> None:
-        end = round(time.time() - T0, 4)
+    try:
+        return cli.main(command)
+    finally:
+        for obj, name, f in reversed(undo):
+            setattr(obj, name, f)
         res = {
             **result_header(what, device),
             "versions": versions(["warp-lang", "numpy", "xarray"]),
             "label": label,
             "command": command,
             "not_wrapped": missing,
-            "exit_s": end,
+            "end_s": round(time.time() - T0, 4),
             "events": sorted(events, key=lambda e: e[2]),
         }
         write_result(res, out, "study_trace", res.get("card") or res["cpu"])
-
-    atexit.register(dump)
-    return cli.main(command)
 
 
 if __name__ == "__main__":

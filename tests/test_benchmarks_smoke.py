@@ -278,3 +278,32 @@ def test_result_header_and_its_file_name(tmp_path):
     back = json.loads(p.read_text())
     assert back == res and list(back) == list(res)
     assert write_result(res, tmp_path, "sass_static").name == "sass_static_2027-01-02T0304.json"
+
+
+def test_study_trace_on_cpu(tmp_path):
+    """benchmarks.study_trace runs a study through the command line with the runner's
+    pieces timed per thread, writes them with the result header, and puts every wrapped
+    name back."""
+    import json
+
+    from benchmarks import study_trace
+    from warp_scsg.montecarlo import runner
+
+    study = tmp_path / "tiny.toml"
+    study.write_text(
+        'schema_version = 1\n[study]\nname = "trace"\nseed = 3\ninstances_per_point = 2\n'
+        "[sweep]\ntraction_speed = [3.0]\n[simulation]\nduration = 0.02\n"
+    )
+    before = runner.run_study
+    rc = study_trace.main(
+        [str(tmp_path), "--label", "t", "--", "study", "run", str(study), "--out",
+         str(tmp_path / "s"), "--workers", "1", "--no-progress", "--no-summary"]
+    )  # fmt: skip
+    assert rc == 0 and runner.run_study is before
+    (f,) = tmp_path.glob("study_trace_*.json")
+    res = json.loads(f.read_text())
+    assert res["label"] == "t" and res["not_wrapped"] == []
+    pieces = {e[1] for e in res["events"]}
+    assert {"run_study", "prepare", "simulate_batch", "StudyStore.put_batch"} <= pieces
+    for _thread, _piece, start, end in res["events"]:
+        assert 0 <= start <= end <= res["end_s"]
