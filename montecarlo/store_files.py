@@ -163,11 +163,81 @@ def to_zarr(ds: Any, path: Path) -> None:
     except _NotPlain:
         _xarray_to_zarr(ds, path)
         return
-    import zipfile
+    write_stored_zip(path, members)
 
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
-        for name, data in members:
-            zf.writestr(name, data)
+
+#: the DOS date and time of every member of a zip written here: 1980-01-01 00:00, the
+#: format's first day, so that one Dataset is one file, byte for byte, whenever written
+_ZIP_DATE = (1 << 5) | 1
+_ZIP_TIME = 0
+#: "made by" version 2.0 on Unix, and the member's mode (-rw-------), as zipfile writes
+_ZIP_MADE_BY = (3 << 8) | 20
+_ZIP_MODE = 0o600 << 16
+
+
+def write_stored_zip(path: Path, members: list[tuple[str, bytes]]) -> None:
+    """Write ``members`` (name, bytes) as an uncompressed zip file, each member dated
+    1980-01-01 00:00: what ``zipfile.ZipFile(path, "w").writestr`` writes but for the
+    dates, which make the file depend on its members alone, at a fraction of zipfile's
+    Python work a member (a batch has some 160). A file past the format's 32-bit sizes
+    or member count is written by zipfile, with its zip64 records."""
+    import struct
+    import zlib
+
+    total = sum(len(d) for _, d in members) + sum(76 + 2 * len(n.encode()) for n, _ in members)
+    if len(members) >= 0xFFFF or total >= 0xFFFFFFFF:
+        import zipfile
+
+        with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for name, data in members:
+                zf.writestr(name, data)
+        return
+    parts: list[bytes] = []
+    central: list[bytes] = []
+    offset = 0
+    for name, data in members:
+        try:
+            raw, flags = name.encode("ascii"), 0
+        except UnicodeEncodeError:
+            raw, flags = name.encode("utf-8"), 0x800  # the name is UTF-8 (APPNOTE 4.4.4)
+        crc, size = zlib.crc32(data), len(data)
+        local = struct.pack(
+            "<IHHHHHIIIHH", 0x04034B50, 20, flags, 0, _ZIP_TIME, _ZIP_DATE, crc, size, size,
+            len(raw), 0,
+        )  # fmt: skip
+        central.append(
+            struct.pack(
+                "<IHHHHHHIIIHHHHHII",
+                0x02014B50,
+                _ZIP_MADE_BY,
+                20,
+                flags,
+                0,
+                _ZIP_TIME,
+                _ZIP_DATE,
+                crc,
+                size,
+                size,
+                len(raw),
+                0,
+                0,
+                0,
+                0,
+                _ZIP_MODE,
+                offset,
+            )  # fmt: skip
+            + raw
+        )
+        parts += [local, raw, data]
+        offset += len(local) + len(raw) + size
+    directory = b"".join(central)
+    end = struct.pack(
+        "<IHHHHIIH", 0x06054B50, 0, 0, len(members), len(members), len(directory), offset, 0
+    )
+    with open(path, "wb") as f:
+        f.writelines(parts)
+        f.write(directory)
+        f.write(end)
 
 
 class _NotPlain(Exception):

@@ -14,7 +14,12 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from warp_scsg.montecarlo.store_files import _xarray_to_zarr, open_zarr, to_zarr
+from warp_scsg.montecarlo.store_files import (
+    _xarray_to_zarr,
+    open_zarr,
+    to_zarr,
+    write_stored_zip,
+)
 
 
 def _batch_like(n: int = 7) -> xr.Dataset:
@@ -65,6 +70,26 @@ def test_direct_writer_reads_back_as_xarrays(tmp_path: Path) -> None:
     names = zipfile.ZipFile(path).namelist()
     assert len(names) == len(set(names))
     assert "in_pitch_deviation/0.0.0.0" in names and "wall/0" in names
+
+
+def test_the_zip_is_zipfiles_reading_and_the_same_bytes_every_time(tmp_path: Path) -> None:
+    """write_stored_zip: zipfile reads every member back (CRCs checked), a UTF-8 name is
+    flagged as such, and a Dataset written twice is one file byte for byte (the dates
+    are fixed), which zipfile's own writer is not."""
+    members = [("a/.zarray", b"{}"), ("b/0", bytes(range(256)) * 40), ("k_\u03b3/0", b"x")]
+    write_stored_zip(tmp_path / "z.zip", members)
+    with zipfile.ZipFile(tmp_path / "z.zip") as zf:
+        assert zf.testzip() is None
+        assert zf.namelist() == [n for n, _ in members]
+        assert all(zf.read(n) == b for n, b in members)
+        infos = zf.infolist()
+        assert infos[2].flag_bits & 0x800 and not infos[0].flag_bits & 0x800
+        assert {i.date_time for i in infos} == {(1980, 1, 1, 0, 0, 0)}
+    ds = _batch_like()
+    to_zarr(ds, tmp_path / "one.zip")
+    to_zarr(ds, tmp_path / "two.zip")
+    assert (tmp_path / "one.zip").read_bytes() == (tmp_path / "two.zip").read_bytes()
+    xr.testing.assert_identical(open_zarr(tmp_path / "one.zip"), ds)
 
 
 @pytest.mark.parametrize("case", ["time", "empty", "object"])
