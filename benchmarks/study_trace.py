@@ -40,8 +40,6 @@ PIECES = [
     ("warp_scsg.montecarlo.runner", "_store_meta"),
     ("warp_scsg.montecarlo.runner", "_finish"),
     ("warp_scsg.montecarlo.runner", "_instances_per_wave"),
-    ("warp_scsg.montecarlo.runner", "_prepare_kernel"),
-    ("warp_scsg.montecarlo.runner", "_load_kernel"),
     ("warp_scsg.montecarlo.store", "StudyStore.create"),
     ("warp_scsg.montecarlo.store", "StudyStore.scan"),
     ("warp_scsg.montecarlo.store", "StudyStore.put_batch"),

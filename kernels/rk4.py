@@ -296,16 +296,28 @@ def estimated_instances_per_wave(
     if not device.startswith("cuda") or check_lanes(lanes) < 2:
         return None
     wp = _wp()
-    variant = named_variant(lanes, layout)
-    limit = int(wp.get_device(device).max_shared_memory_per_block) - _STATIC_SMEM
-    variant = fit_layout(spec, precision, variant, limit)
+    variant = fit_layout(spec, precision, named_variant(lanes, layout), _shared_limit(wp, device))
     if variant.lanes < 2:
         return None
     occ = occupancy(
         _LANE_REGISTERS, 0, WARP_SIZE * variant.lanes, variant.shared_bytes(spec, precision)
     )
+    return _wave(wp, device, occ, WARP_SIZE)
+
+
+def _shared_limit(wp: Any, device: str) -> int | None:
+    """The shared memory a block of a lane kernel may have on ``device`` [B]: the opt-in
+    maximum less Warp's static shared memory; None on the CPU (no limit)."""
+    if not device.startswith("cuda"):
+        return None
+    return int(wp.get_device(device).max_shared_memory_per_block) - _STATIC_SMEM
+
+
+def _wave(wp: Any, device: str, occ: dict[str, Any], per_block: int) -> int:
+    """Instances a CUDA ``device`` runs at once: its SMs x the blocks an SM holds
+    (:func:`occupancy`'s ``occ``) x ``per_block`` instances a block."""
     sms = max(int(wp.get_device(device).sm_count), 1)
-    return sms * max(int(occ["blocks_per_sm"]), 1) * WARP_SIZE
+    return sms * max(int(occ["blocks_per_sm"]), 1) * per_block
 
 
 def import_kernel_source(name: str, src: str, folder: Path) -> types.ModuleType:
@@ -409,10 +421,7 @@ class BatchedRK4:
             asked = layout
         else:
             asked = named_variant(lanes, layout if lanes > 1 else None)
-        limit = None
-        if device.startswith("cuda") and lanes > 1:
-            # the opt-in maximum a block may have, less Warp's static shared memory
-            limit = int(self.wp.get_device(device).max_shared_memory_per_block) - _STATIC_SMEM
+        limit = _shared_limit(self.wp, device) if lanes > 1 else None
         #: the layout that runs (``asked``, or a smaller form where it does not fit)
         self.layout = fit_layout(spec, precision, asked, limit)
         if self.layout != asked:
@@ -463,9 +472,7 @@ class BatchedRK4:
         occ = self.occupancy_estimate()
         if occ is None:
             return None
-        per_block = WARP_SIZE if self.lanes > 1 else _BLOCK_DIM
-        sms = max(int(self.wp.get_device(self.device).sm_count), 1)
-        return sms * max(int(occ["blocks_per_sm"]), 1) * per_block
+        return _wave(self.wp, self.device, occ, WARP_SIZE if self.lanes > 1 else _BLOCK_DIM)
 
     def _cpu_blocks(self) -> _CpuBlocks:
         return _CpuBlocks(self.lanes > 1 and self.device == "cpu")

@@ -42,6 +42,10 @@ __all__ = [
 ]
 
 
+#: the inputs a decision reads of a launch (batch_dataset's sweep coordinates)
+_SWEEP_INPUTS = ("traction_speed", "coal_hardness")
+
+
 class LookData:
     """The statistics a sequential study decides on, per batch (instance range): in
     memory for the launches this run computed (:meth:`add`, given as
@@ -71,8 +75,7 @@ class LookData:
         """The ranges of a launch computed here, with their statistics (kept as slices of
         the launch: the last look of a study, after which nothing is decided, builds no
         Dataset of them). Of the inputs only the sweep values are kept."""
-        keep = ("traction_speed", "coal_hardness")
-        c = dataclasses.replace(c, inputs={k: c.inputs[k] for k in keep})
+        c = dataclasses.replace(c, inputs={k: c.inputs[k] for k in _SWEEP_INPUTS})
         pos = 0
         for a, b in c.ranges:
             self._put((a, b), (c, slice(pos, pos + (b - a))))
@@ -82,10 +85,7 @@ class LookData:
         """The Dataset a decision reads of slice ``sl`` of launch ``c``."""
         prep = self.prep
         part = c.instances[sl]
-        where = {
-            k: rows_of(c.inputs[k], sl, c.instances.size)
-            for k in ("traction_speed", "coal_hardness")
-        }
+        where = {k: rows_of(c.inputs[k], sl, c.instances.size) for k in _SWEEP_INPUTS}
         ds = batch_dataset(
             part,
             {k: v[sl] for k, v in c.stats.items()},

@@ -551,54 +551,32 @@ def _kernel_ahead(
     device: Callable[[], str], prep: Prepared, precision: str | None, asked: str = "auto"
 ) -> None:
     """The study's kernel made ready on a helper thread while this thread creates the
-    store and draws the first launch's inputs: where ``asked``
-    probably is one CUDA device (``devices.one_cuda_likely``), its source generated and
-    imported (``warp_scsg.simulate.prepare_kernel``) while the CUDA driver starts; once
-    ``device`` (``_resolving``'s call) gives a CUDA device, the kernel loaded there (read
-    from the kernel cache, or built), which the first launch waits for."""
+    store and draws the first launch's inputs (``warp_scsg.simulate.prepare_kernel``):
+    where ``asked`` probably is one CUDA device (``devices.one_cuda_likely``), its source
+    generated and imported while the CUDA driver starts; once ``device``
+    (``_resolving``'s call) gives the device, the kernel loaded there (read from the
+    kernel cache, or built), which the first launch waits for. A failure is left to the
+    launch, which meets it again and says why."""
     import threading
 
+    from warp_scsg.simulate import prepare_kernel
+
+    sim = prep.study.simulation
+    kw = dict(precision=precision or sim.precision, layout=sim.layout)
+
     def work() -> None:
+        if devices.one_cuda_likely(asked):
+            try:
+                prepare_kernel(prep.params, **kw)
+            except Exception:  # noqa: BLE001 - the launch meets it again and says why
+                pass
         try:
-            if devices.one_cuda_likely(asked):
-                _prepare_kernel(prep, precision)
-            dev = device()
-        except Exception:  # noqa: BLE001 - the caller's own device() raises it
-            return
-        if dev.startswith("cuda") and "," not in dev:
-            _load_kernel(prep, dev, precision or prep.study.simulation.precision)
+            prepare_kernel(prep.params, device=device(), **kw)
+        except Exception:  # noqa: BLE001 - the launch (or the caller's device()) reports it
+            pass
 
     # a daemon thread: a run that stops early does not wait at exit for a kernel build
     threading.Thread(target=work, name="scsg-kernel", daemon=True).start()
-
-
-def _load_kernel(prep: Prepared, device: str, precision: str) -> None:
-    """The study's kernel loaded on ``device`` (``warp_scsg.simulate.instances_per_wave``
-    loads the one ``simulate`` then takes); a failure is left to the launch."""
-    from warp_scsg.simulate import instances_per_wave
-
-    try:
-        instances_per_wave(
-            prep.params, device=device, precision=precision, layout=prep.study.simulation.layout
-        )
-    except Exception:  # noqa: BLE001 - the launch reports it, with its context
-        pass
-
-
-def _prepare_kernel(prep: Prepared, precision: str | None) -> None:
-    """The study's CUDA kernel generated and imported ahead of the device's start
-    (``warp_scsg.simulate.prepare_kernel``); a failure is left to the launch, which
-    meets it again and says why."""
-    from warp_scsg.simulate import prepare_kernel
-
-    try:
-        prepare_kernel(
-            prep.params,
-            precision=precision or prep.study.simulation.precision,
-            layout=prep.study.simulation.layout,
-        )
-    except Exception:  # noqa: BLE001 - the launch reports it, with its context
-        pass
 
 
 def _device_for(asked: str, client: Any) -> str:

@@ -196,6 +196,9 @@ def test_prepare_kernel_imports_the_module_a_cuda_load_takes(params):
     key = (spec.digest(), "fp32", named_variant(rk4.LANES, "default"))
     assert key in rk4._MODULES
     assert rk4._load_module(spec, "fp32", key[2]) is rk4._MODULES[key]
+    held = dict(rk4._MODULES)
+    prepare_kernel(params, layout="default", device="cpu")  # a CPU device loads nothing
+    assert rk4._MODULES == held
     with pytest.raises(ValueError, match="layout"):
         prepare_kernel(params, layout="fastest")
 

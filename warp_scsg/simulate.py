@@ -173,7 +173,7 @@ def instances_per_wave(
     of more runs in waves, the last one part-full and nearly as long as a full one, so a
     caller that splits its instances into launches may give the part-wave a launch of
     its own. Loads (builds on first use) the kernel that :func:`simulate` then reuses
-    with the same arguments, so it may also warm the kernel on a helper thread; with
+    with the same arguments (as :func:`prepare_kernel` with a device does); with
     ``estimate`` it loads nothing and counts the blocks an SM holds from the layout's
     tiles at the 255 registers a thread of every lane build
     (``kernels.rk4.estimated_instances_per_wave``; one thread per instance: None)."""
@@ -194,17 +194,30 @@ def instances_per_wave(
 
 
 def prepare_kernel(
-    params: GearboxParams, *, precision: str = "fp32", layout: str = "default"
+    params: GearboxParams,
+    *,
+    precision: str = "fp32",
+    layout: str = "default",
+    device: str | None = None,
 ) -> None:
-    """Generate and import the CUDA kernel that :func:`simulate` of ``params`` with this
-    ``precision`` and ``layout`` loads on a CUDA device, without starting a device: a
-    caller may do it on a helper thread while the CUDA driver starts (Warp's import and
-    initialisation), so that the first launch waits only for the device code's build or
-    read from the kernel cache. Does nothing that :func:`simulate` would not do."""
-    from .kernels.rk4 import LANES, prepare_source
+    """Make ready the CUDA kernel that :func:`simulate` of ``params`` with this
+    ``precision`` and ``layout`` loads. Without ``device``: its source generated and
+    imported, with no device started, so that a caller may do it on a helper thread
+    while the CUDA driver starts (Warp's import and initialisation); with a CUDA
+    ``device``: loaded there too (its device code built, or read from the kernel cache),
+    so that the first launch waits for nothing. Does nothing that :func:`simulate` would
+    not do; on the CPU, the NumPy reference and several devices, a ``device`` loads
+    nothing (their workers load their own kernels)."""
+    from .kernels.rk4 import LANES, BatchedRK4, prepare_source
 
     check_layout_name(layout)
-    prepare_source(kernel_spec(get_model(params)), precision, LANES, layout)
+    spec = kernel_spec(get_model(params))
+    if device is None:
+        prepare_source(spec, precision, LANES, layout)
+        return
+    dev = resolve_device(device)
+    if dev.startswith("cuda") and "," not in dev:
+        BatchedRK4(spec, precision, dev, layout=layout)
 
 
 def kernel_spec(model: Model) -> KernelSpec:
