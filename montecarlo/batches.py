@@ -412,16 +412,10 @@ class Batches:
             # a launch's batches are written side by side (compression, hashing and
             # syncing release the GIL), then recorded in one manifest write; a crash
             # between the two leaves complete batches that the next scan adopts
-            if len(ranges) > 1:
-                from concurrent.futures import ThreadPoolExecutor
+            from warp_scsg.devices import host_map, host_threads
 
-                from warp_scsg.devices import usable_cores
-
-                threads = min(WRITE_THREADS, len(ranges), max(usable_cores(), 2))
-                with ThreadPoolExecutor(threads) as ex:
-                    out = list(ex.map(one, range(len(ranges))))
-            else:
-                out = [one(0)]
+            threads = host_threads(len(ranges), WRITE_THREADS, at_least=2)
+            out = host_map(one, range(len(ranges)), threads, "scsg-write")
             if not commit:
                 store.record(out)
             return out

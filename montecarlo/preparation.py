@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from warp_scsg.devices import usable_cores
+from warp_scsg.devices import host_map, host_threads
 
 from .mapping import MappingPlan, build_plan
 from .sampling import Design, build_design, design_layout, fresh_entropy
@@ -73,14 +73,11 @@ class Prepared:
         pitch sums release the GIL) and joined in order: the same arrays, bit for bit
         (``tests/test_montecarlo_sampling.py``)."""
         inst = np.asarray(instances, dtype=np.int64)
-        threads = min(INPUT_THREADS, usable_cores(), -(-inst.size // INPUT_BLOCK))
+        threads = host_threads(-(-inst.size // INPUT_BLOCK), INPUT_THREADS)
         if threads <= 1:
             return self._inputs_of(inst)
-        from concurrent.futures import ThreadPoolExecutor
-
         blocks = [inst[a : a + INPUT_BLOCK] for a in range(0, inst.size, INPUT_BLOCK)]
-        with ThreadPoolExecutor(threads, thread_name_prefix="scsg-draw") as ex:
-            parts = list(ex.map(self._inputs_of, blocks))
+        parts = host_map(self._inputs_of, blocks, threads, "scsg-draw")
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
     def _inputs_of(self, inst: np.ndarray) -> dict[str, np.ndarray]:

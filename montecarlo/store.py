@@ -104,6 +104,8 @@ _label_coords = label_coords
 _sums_text = sums_text
 
 _BATCH_RE = re.compile(r"^b(\d{9,})-(\d{9,})$")
+#: threads that verify a store's batches side by side, at most
+VERIFY_THREADS = 8
 
 
 def batch_name(start: int, stop: int) -> str:
@@ -244,18 +246,13 @@ class StudyStore:
     def _verify_all(self, dirs: list[Path]) -> dict[Path, str | None]:
         """:meth:`verify_dir` of every directory of ``dirs`` (a missing or plain file:
         None), side by side on a few threads: hashing releases the GIL."""
-        from warp_scsg.devices import usable_cores
+        from warp_scsg.devices import host_map, host_threads
 
         def one(d: Path) -> str | None:
             return self.verify_dir(d) if d.is_dir() else None
 
-        threads = min(8, max(usable_cores(), 1), len(dirs))
-        if threads <= 1:
-            return {d: one(d) for d in dirs}
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(threads, thread_name_prefix="scsg-verify") as ex:
-            return dict(zip(dirs, ex.map(one, dirs), strict=True))
+        digests = host_map(one, dirs, host_threads(len(dirs), VERIFY_THREADS), "scsg-verify")
+        return dict(zip(dirs, digests, strict=True))
 
     def scan(self, repair: bool = False) -> list[BatchInfo]:
         """Finished, verified batches, sorted by start.

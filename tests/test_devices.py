@@ -175,3 +175,18 @@ def test_one_cuda_likely_guesses_from_the_name_and_the_driver_files(monkeypatch)
     monkeypatch.delenv("WARP_SCSG_NO_CUDA")
     monkeypatch.setattr(devices.os.path, "exists", lambda p: False)
     assert not devices.one_cuda_likely("auto")
+
+
+def test_host_threads_and_map(monkeypatch):
+    """host_threads: one a usable core, within [at_least, at_most] and the pieces;
+    host_map keeps the order, on threads or on the caller's thread."""
+    from warp_scsg import devices
+
+    monkeypatch.setattr(devices, "usable_cores", lambda: 4)
+    assert devices.host_threads(10) == 4 and devices.host_threads(3) == 3
+    assert devices.host_threads(10, at_most=2) == 2 and devices.host_threads(0) == 1
+    monkeypatch.setattr(devices, "usable_cores", lambda: 1)
+    assert devices.host_threads(10) == 1 and devices.host_threads(10, 8, at_least=2) == 2
+    items = list(range(50))
+    assert devices.host_map(lambda x: x * x, items, 4) == [x * x for x in items]
+    assert devices.host_map(lambda x: -x, items, 1) == [-x for x in items]

@@ -488,7 +488,7 @@ def test_instances_prepared_on_threads_equal_one_call(monkeypatch):
         pin_error_tangential=rng.normal(0.0, 20e-6, (n, 2, 4)),
     )
     model = sim.get_model(params)
-    monkeypatch.setattr(sim, "usable_cores", lambda: 2)
+    monkeypatch.setattr(importlib.import_module("warp_scsg.devices"), "usable_cores", lambda: 2)
     threaded = sim.prepare_instances(model, inputs, "equilibrium")
     whole = prepare(model, inputs, "equilibrium")
     assert threaded.n == whole.n == n

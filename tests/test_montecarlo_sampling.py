@@ -189,6 +189,7 @@ def test_inputs_drawn_in_blocks_on_threads_are_one_call_bit_for_bit(monkeypatch)
     """Prepared.inputs_for draws a long instance list in blocks on host threads and
     joins them in order: every array equals the one call over all instances (the
     default study's designs and tolerances, pitch tables included)."""
+    from warp_scsg import devices
     from warp_scsg.montecarlo import preparation
     from warp_scsg.montecarlo.cli import _load
 
@@ -198,7 +199,7 @@ def test_inputs_drawn_in_blocks_on_threads_are_one_call_bit_for_bit(monkeypatch)
     whole = prep.inputs_for(inst)
     monkeypatch.setattr(preparation, "INPUT_THREADS", 4)
     monkeypatch.setattr(preparation, "INPUT_BLOCK", 16)
-    monkeypatch.setattr(preparation, "usable_cores", lambda: 4)
+    monkeypatch.setattr(devices, "usable_cores", lambda: 4)
     blocks = prep.inputs_for(inst)
     assert set(blocks) == set(whole) and "pitch_deviation" in whole
     for k, v in whole.items():

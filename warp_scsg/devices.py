@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Callable, Iterable
+from typing import TypeVar
 
 __all__ = [
     "MULTI_DEVICE",
@@ -20,6 +22,8 @@ __all__ = [
     "device_name",
     "device_free_bytes",
     "usable_cores",
+    "host_threads",
+    "host_map",
     "one_cuda_likely",
 ]
 
@@ -145,3 +149,28 @@ def usable_cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+_T = TypeVar("_T")
+_R = TypeVar("_R")
+
+
+def host_threads(tasks: int, at_most: int | None = None, at_least: int = 1) -> int:
+    """Host threads for ``tasks`` pieces of work whose NumPy, hashing or I/O releases the
+    GIL: one a usable core (at least ``at_least``, for work that mostly waits), at most
+    ``at_most`` and never more than the pieces; 1 means: do it on the caller's thread."""
+    n = min(tasks, max(usable_cores(), at_least))
+    return max(min(n, at_most) if at_most is not None else n, 1)
+
+
+def host_map(
+    fn: Callable[[_T], _R], items: Iterable[_T], threads: int, name: str = "scsg-host"
+) -> list[_R]:
+    """``fn`` of every item, in order, on ``threads`` host threads (:func:`host_threads`;
+    1: on the caller's thread)."""
+    if threads <= 1:
+        return [fn(x) for x in items]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(threads, thread_name_prefix=name) as ex:
+        return list(ex.map(fn, items))

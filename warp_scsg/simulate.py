@@ -24,6 +24,8 @@ from .devices import (
     device_free_bytes,
     device_ids,
     device_name,
+    host_map,
+    host_threads,
     resolve_device,
     usable_cores,
 )
@@ -296,16 +298,14 @@ def prepare_instances(model: Model, inputs: InstanceInputs, start: str) -> Prepa
     its time on a many-core host while a large batch waits for its launch."""
     n = inputs.n
     blocks = [(a, min(a + PREPARE_BLOCK, n)) for a in range(0, n, PREPARE_BLOCK)]
-    threads = min(len(blocks), usable_cores())
+    threads = host_threads(len(blocks))
     if threads <= 1:
         return prepare(model, inputs, start)
-    from concurrent.futures import ThreadPoolExecutor
 
     def one(block: tuple[int, int]) -> Prepared:
         return prepare(model, inputs.take(slice(*block)), start)
 
-    with ThreadPoolExecutor(threads, thread_name_prefix="scsg-prepare") as ex:
-        parts = list(ex.map(one, blocks))
+    parts = host_map(one, blocks, threads, "scsg-prepare")
     names = [f.name for f in dataclasses.fields(Prepared) if f.name != "n"]
     return Prepared(
         n=sum(p.n for p in parts),
