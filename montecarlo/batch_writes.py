@@ -108,38 +108,59 @@ def _write_in_worker(root: str, p: BatchPayload) -> BatchInfo:
 
 class WriteProcesses:
     """``n`` worker processes (spawned, so that a process holding a CUDA context forks
-    nothing) that write batches with :func:`put_payload`; started at construction."""
+    nothing) that write batches with :func:`put_payload`. They are started on a helper
+    thread (spawning takes the caller some 10 ms a worker), which the first
+    :meth:`submit` waits for."""
 
     def __init__(self, n: int):
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+        import threading
 
         if n < 1:
             raise ValueError(f"n: must be >= 1, got {n}")
         self.n = n
         #: why the workers stopped being used (None while they are)
         self.failed: str | None = None
-        self._ex: Any = ProcessPoolExecutor(
-            n, mp_context=mp.get_context("spawn"), initializer=_worker_start
-        )
-        # the pool spawns a worker a task while none is idle: n tasks start all n now. A
-        # spawned child imports the parent's __main__ (so that functions defined there
-        # unpickle); the workers run this module's functions only, and a caller's script
-        # without a main guard would run again in each, so they are shown none
+        self._ex: Any = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._start, name="scsg-writers", daemon=True)
+        self._thread.start()
+
+    def _start(self) -> None:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        # A spawned child imports the parent's __main__ (so that functions defined there
+        # unpickle). The workers run this module's functions only, and a caller's script
+        # without a main guard would run again in each, so they are shown none while
+        # they start; the pool spawns a worker a task while none is idle, so n tasks
+        # start all n now.
         main = sys.modules.get("__main__")
         sys.modules["__main__"] = types.ModuleType("__main__")
         try:
-            self._started = [self._ex.submit(_ready) for _ in range(n)]
+            ex = ProcessPoolExecutor(
+                self.n, mp_context=mp.get_context("spawn"), initializer=_worker_start
+            )
+            for _ in range(self.n):
+                ex.submit(_ready)
+        except Exception as exc:  # noqa: BLE001 - no workers: the batches go to threads
+            self.fail(exc)
+            return
         finally:
             if main is not None:
                 sys.modules["__main__"] = main
+        self._ex = ex
 
     @property
     def usable(self) -> bool:
-        return self._ex is not None and self.failed is None
+        """Whether batches go to the workers (False once given up or closed)."""
+        return self.failed is None and not self._closed
 
     def submit(self, root: Path, p: BatchPayload) -> Any:
-        """The future of batch ``p``'s write into the store at ``root``."""
+        """The future of batch ``p``'s write into the store at ``root`` (raises where
+        the workers did not start)."""
+        self._thread.join()
+        if self._ex is None:
+            raise RuntimeError(f"the batch writer processes did not start ({self.failed})")
         return self._ex.submit(_write_in_worker, str(root), p)
 
     def fail(self, exc: BaseException) -> None:
@@ -149,6 +170,8 @@ class WriteProcesses:
 
     def close(self) -> None:
         """Wait for the writes in flight and end the workers."""
+        self._closed = True
+        self._thread.join()
         if self._ex is not None:
             ex, self._ex = self._ex, None
             ex.shutdown(wait=True, cancel_futures=False)

@@ -112,7 +112,7 @@ class _Broken(WriteProcesses):
     refuses the batch."""
 
     def __init__(self, at_submit: bool = False) -> None:  # no processes
-        self.n, self.failed, self._ex, self.submitted = 1, None, object(), 0
+        self.n, self.failed, self._closed, self.submitted = 1, None, False, 0
         self.at_submit = at_submit
 
     def submit(self, root, p):
@@ -124,7 +124,7 @@ class _Broken(WriteProcesses):
         return fut
 
     def close(self) -> None:
-        self._ex = None
+        self._closed = True
 
 
 @pytest.mark.parametrize("at_submit", [False, True])
@@ -179,3 +179,27 @@ def test_a_study_written_by_workers_is_the_study_written_on_threads(workers, mon
     threads = run(SEQ_TINY, tmp_path / "threads")
     _same_store(tmp_path / "procs", tmp_path / "threads")
     assert threads.n_done == 8
+
+
+SCRIPT = """
+import os, sys
+from warp_scsg.montecarlo.batch_writes import WriteProcesses
+procs = WriteProcesses(1)  # no main guard: a worker that imported this would run it again
+print("started", flush=True)
+procs._thread.join()
+print("worker", procs._ex.submit(os.getpid).result() != os.getpid(), procs.failed, flush=True)
+procs.close()
+"""
+
+
+@pytest.mark.slow
+def test_workers_do_not_run_a_script_without_a_main_guard(tmp_path):
+    import subprocess
+    import sys
+
+    script = tmp_path / "unguarded.py"
+    script.write_text(SCRIPT)
+    out = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300
+    ).stdout
+    assert out.splitlines() == ["started", "worker True None"]
