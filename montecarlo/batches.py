@@ -24,11 +24,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .batch_writes import BatchPayload, WriteProcesses, write_batches
 from .mapping import INPUT_FIELDS
 from .preparation import Prepared, model_fingerprint
 from .profile import StudyProfile
-from .store import BatchInfo, StoreError, StudyStore, history_dataset
+from .store import BatchInfo, StoreError, StudyStore, batch_dataset, history_dataset
 from .study import StudyError, one_line
 
 if TYPE_CHECKING:
@@ -54,6 +53,9 @@ MAX_GPU_BATCH = 65_536
 #: Rough device memory per instance of the fp32 kernel [bytes] (states, inputs,
 #: accumulators, with margin); used to size GPU batches.
 BYTES_PER_INSTANCE = 16_384
+#: threads that write the batches of one launch side by side, at most (and no more than
+#: the usable cores, or two): a batch's compression, hashing and syncing release the GIL
+WRITE_THREADS = 8
 
 
 class StudyFailed(RuntimeError):
@@ -255,8 +257,6 @@ class Batches:
     history: tuple[int, ...] | None = None
     #: called with the statistics of every launch computed here (:class:`Computed`)
     on_computed: Callable[[Computed], None] | None = None
-    #: worker processes that write the batches (None: host threads), owned by the caller
-    writers: WriteProcesses | None = None
     _ahead: Any = field(default=None, init=False, repr=False)
     _pool: Any = field(default=None, init=False, repr=False)
 
@@ -389,7 +389,7 @@ class Batches:
                 store.write_reference(reference.dataset(ref_stats, device, precision, run_s))
             starts = np.cumsum([0] + [b - a for a, b in ranges])
 
-            def payload(k: int) -> BatchPayload:
+            def one(k: int) -> BatchInfo:
                 a, b = ranges[k]
                 sl = slice(int(starts[k]), int(starts[k + 1]))
                 part = inst[sl]
@@ -398,25 +398,24 @@ class Batches:
                     hi = np.asarray(hist["hist_instance"].values)
                     keep = np.flatnonzero((hi >= a) & (hi < b))
                     h = hist.isel(hist_instance=keep) if keep.size else None
-                return BatchPayload(
-                    a,
-                    b,
+                ds = batch_dataset(
                     part,
                     {k: v[sl] for k, v in stats.items()},
                     {k: rows_of(arrays[k], sl, n) for k in INPUT_FIELDS},
                     prep.design.point_of(part),
                     prep.design.sample_of(part),
-                    batch_attrs(device, precision, wall * (b - a) / n),
-                    prep.design_coords(part),
-                    h,
+                    attrs=batch_attrs(device, precision, wall * (b - a) / n),
+                    design=prep.design_coords(part),
                 )
+                return store.commit_batch(a, b, ds, h) if commit else store.put_batch(a, b, ds, h)
 
-            # a launch's batches are written side by side (worker processes, or threads:
-            # compression, hashing and syncing release the GIL), then recorded in one
-            # manifest write; a crash between the two leaves complete batches that the
-            # next scan adopts
-            payloads = [payload(k) for k in range(len(ranges))]
-            out = write_batches(store, payloads, commit, self.writers, self.log)
+            # a launch's batches are written side by side (compression, hashing and
+            # syncing release the GIL), then recorded in one manifest write; a crash
+            # between the two leaves complete batches that the next scan adopts
+            from warp_scsg.devices import host_map, host_threads
+
+            threads = host_threads(len(ranges), WRITE_THREADS, at_least=2)
+            out = host_map(one, range(len(ranges)), threads, "scsg-write")
             if not commit:
                 store.record(out)
             return out

@@ -16,7 +16,6 @@ import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from .batch_writes import WriteProcesses
 from .batches import (
     MAX_GPU_BATCH,
     Batches,
@@ -265,7 +264,6 @@ def execute_sequential(
     profile: StudyProfile,
     client: Any = None,
     wave: Callable[[], int | None] | None = None,
-    writers: WriteProcesses | None = None,
 ) -> tuple[int, int, bool]:
     """A sequential study (``[statistics] max_instances_per_point``): look after look,
     batches only for the cells still undecided, until every cell is decided (or its
@@ -273,8 +271,7 @@ def execute_sequential(
     look from every batch held (:class:`LookData`), so a resume continues where the
     study stopped. ``wave`` gives the CUDA device's instances a wave
     (``warp_scsg.simulate.instances_per_wave``): a look sized to the device then runs
-    its part-wave first (:func:`part_wave_first`); ``writers`` write the batches
-    (:mod:`.batch_writes`; None: host threads). Returns (instances computed, batches
+    its part-wave first (:func:`part_wave_first`). Returns (instances computed, batches
     computed, whether the stopping rule is met)."""
     st = prep.study
     workers = cpu_workers if cpu_workers is not None else (os.cpu_count() or 1)
@@ -285,7 +282,6 @@ def execute_sequential(
     data = LookData(prep, store, finished)
     run = Batches(prep, store, device, precision, cpu_workers, bar, profile, log)
     run.on_computed = data.add
-    run.writers = writers
 
     def count(info: BatchInfo) -> None:
         counts["computed"] += info.size

@@ -39,7 +39,6 @@ from typing import Any
 from warp_scsg import devices
 from warp_scsg.devices import device_name, resolve_device, usable_cores
 
-from .batch_writes import WriteProcesses, write_processes_for
 from .batches import (
     MAX_GPU_BATCH,
     Batches,
@@ -189,7 +188,6 @@ def _execute(
     profile: StudyProfile,
     client: Any = None,
     wave: Callable[[], int | None] | None = None,
-    writers: WriteProcesses | None = None,
 ) -> tuple[int, int, bool | None]:
     """Compute every missing instance. Returns (instances computed, batches computed,
     for a sequential study whether its stopping rule is met, else None).
@@ -226,7 +224,6 @@ def _execute(
             profile=profile,
             client=client,
             wave=wave,
-            writers=writers,
         )
     if client is not None:
         return (
@@ -252,7 +249,6 @@ def _execute(
     size = batch_size if fixed else auto_batch_size(device, n_total - done, workers)
     bar = Progress(n_total, done, progress, study.name)
     run = Batches(prep, store, device, precision, cpu_workers, bar, profile, log)
-    run.writers = writers
     fuse = ref_pending and device != "numpy" and bool(missing)
     n_failed = sum(max(b.n_failed, 0) for b in finished)
     bar.postfix(failed=n_failed)
@@ -667,28 +663,21 @@ def _finish(
     profile = StudyProfile()
     profile.add("prepare", time.perf_counter() - t0)
     bs = prep.study.simulation.batch_size if opts.batch_size is None else opts.batch_size
-    # started now, so that the workers' imports run while the first launch computes
-    writers = write_processes_for(dev) if client is None else None
-    try:
-        computed, batches, met = _execute(
-            prep,
-            store,
-            device=dev,
-            precision=prec,
-            batch_size=bs,
-            cpu_workers=opts.cpu_workers,
-            progress=opts.progress,
-            target_batch_seconds=opts.target_batch_seconds,
-            max_batches=opts.max_batches,
-            log=log,
-            profile=profile,
-            client=client,
-            wave=_once(lambda: _instances_per_wave(prep, dev, prec)),
-            writers=writers,
-        )
-    finally:
-        if writers is not None:
-            writers.close()
+    computed, batches, met = _execute(
+        prep,
+        store,
+        device=dev,
+        precision=prec,
+        batch_size=bs,
+        cpu_workers=opts.cpu_workers,
+        progress=opts.progress,
+        target_batch_seconds=opts.target_batch_seconds,
+        max_batches=opts.max_batches,
+        log=log,
+        profile=profile,
+        client=client,
+        wave=_once(lambda: _instances_per_wave(prep, dev, prec)),
+    )
     with profile.phase("finish"):
         fin = store.scan()
     profile.wall = time.perf_counter() - t0
