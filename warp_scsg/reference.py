@@ -454,13 +454,15 @@ def _histories_from_rows(
 ) -> dict[str, np.ndarray]:
     """Turn raw records (k, T, 163) into the named channels of docs/contracts.md."""
     y = rows[..., :N_STATE]
-    w = np.zeros(y.shape[:2] + (N_DOF,))
-    w[..., W_DOFS] = y[..., STATE_W]
+    w = y[..., STATE_W]  # the integrated DOFs W_DOFS (every one but the rotor's rotation)
+    column = {int(d): j for j, d in enumerate(W_DOFS)}
     out: dict[str, np.ndarray] = {}
     for s in (3, 4):
         for body in ("s", "r", "c"):
-            out[f"x_{body}{s}"] = w[..., dof(f"{body}{s}", 0)]
-            out[f"y_{body}{s}"] = w[..., dof(f"{body}{s}", 1)]
+            for axis in (0, 1):
+                d = dof(f"{body}{s}", axis)
+                name = f"{'xy'[axis]}_{body}{s}"
+                out[name] = w[..., column[d]] if d in column else np.zeros(w.shape[:2])
     out["mesh_force"] = rows[..., N_STATE : N_STATE + N_MESH]
     out["torque_em"] = rows[..., N_STATE + N_MESH]
     out["torque_drum"] = rows[..., N_STATE + N_MESH + 1]
