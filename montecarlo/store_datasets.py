@@ -47,6 +47,17 @@ def label_coords(sizes: Mapping[Any, int]) -> dict[str, Any]:
     }
 
 
+def _used_labels(data: Mapping[str, tuple[tuple[str, ...], np.ndarray]]) -> dict[str, Any]:
+    """The label coordinates (:func:`label_coords`) of the dimensions that the variables
+    ``data`` (name -> (dims, array)) use, in :func:`label_coords`' order: given to the
+    Dataset's constructor with the other coordinates, they are the coordinates an
+    ``assign_coords`` after it would append, at a third of its cost."""
+    sizes: dict[str, int] = {}
+    for dims, a in data.values():
+        sizes.update(zip(dims, np.shape(a), strict=True))
+    return {k: v for k, v in label_coords(sizes).items() if k in sizes}
+
+
 def batch_dataset(
     instances: np.ndarray,
     stats: Mapping[str, np.ndarray],
@@ -82,10 +93,8 @@ def batch_dataset(
     }
     for axis, values in (design or {}).items():
         coords[axis] = (("instance",), np.asarray(values).reshape(n))
+    coords.update(_used_labels(data))
     ds = xr.Dataset(data, coords=coords)
-    used = {d for v in ds.variables.values() for d in v.dims}
-    labels = label_coords(ds.sizes)
-    ds = ds.assign_coords({k: v for k, v in labels.items() if k in used})
     if attrs:
         ds.attrs.update(attrs)
     return ds
@@ -101,9 +110,9 @@ def history_dataset(
     for key, arr in histories.items():
         a = np.asarray(arr)
         data[key] = (("hist_instance", "time", *dims_for(key, a.shape[2:])), a)
-    ds = xr.Dataset(
-        data,
-        coords={"hist_instance": np.asarray(instances, dtype=np.int64), "time": np.asarray(time)},
-    )
-    used = {d for v in ds.variables.values() for d in v.dims}
-    return ds.assign_coords({k: v for k, v in label_coords(ds.sizes).items() if k in used})
+    coords: dict[str, Any] = {
+        "hist_instance": np.asarray(instances, dtype=np.int64),
+        "time": np.asarray(time),
+    }
+    coords.update(_used_labels(data))
+    return xr.Dataset(data, coords=coords)
