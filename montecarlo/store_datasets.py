@@ -68,7 +68,10 @@ def batch_dataset(
     design: Mapping[str, np.ndarray] | None = None,
 ) -> Any:
     """xarray Dataset of one batch: stats, ``in_`` inputs, sweep point and sample, and the
-    design axes' values of each instance (``design``: axis name -> (n,)) as coordinates."""
+    design axes' values of each instance (``design``: axis name -> (n,)) as coordinates.
+    The stats and inputs of one row an instance are held as given, not copied: the
+    Dataset is a view of the caller's arrays (an input of one row for all is made one
+    row an instance)."""
     import xarray as xr
 
     n = len(instances)
@@ -80,8 +83,9 @@ def batch_dataset(
         data[key] = (("instance", *dims_for(key, a.shape[1:])), a)
     for key, arr in inputs.items():
         a = np.asarray(arr, dtype=np.float64)
-        a = np.broadcast_to(a, (n,) + a.shape[1:]) if a.shape[0] == 1 else a
-        data[f"in_{key}"] = (("instance", *dims_for(key, a.shape[1:])), np.array(a))
+        if a.shape[0] == 1 and n != 1:  # one row for all, made one an instance
+            a = np.array(np.broadcast_to(a, (n,) + a.shape[1:]))
+        data[f"in_{key}"] = (("instance", *dims_for(key, a.shape[1:])), a)
     data["sweep_point"] = (("instance",), np.asarray(sweep_point, dtype=np.int32))
     data["sample"] = (("instance",), np.asarray(sample, dtype=np.int64))
     ts = np.broadcast_to(np.asarray(inputs["traction_speed"], dtype=np.float64), (n,))
