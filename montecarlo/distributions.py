@@ -31,7 +31,9 @@ Units are those of the quantity the distribution is attached to.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import special, stats
@@ -149,23 +151,14 @@ class Distribution:
         if k == "fixed":
             return np.full(np.shape(u), self.p("value"), dtype=np.float64)
         u = clip_unit(u)
-        if k == "normal":
-            return self.p("mean") + self.p("sd") * special.ndtri(u)
+        if k in _ELEMENTWISE:
+            return _elementwise_ppf(k, u, self.p)
         if k == "truncnormal":
             a, b = self._ab()
             x = stats.truncnorm.ppf(u, a, b, loc=self.p("mean"), scale=self.p("sd"))
             return np.clip(x, self.p("low"), self.p("high"))
-        if k == "uniform":
-            lo, hi = self.p("low"), self.p("high")
-            return lo + (hi - lo) * u
         if k == "lognormal":
             return self.p("median") * np.exp(self.p("sigma") * special.ndtri(u))
-        if k == "halfnormal":
-            return self.p("sd") * special.ndtri(0.5 + 0.5 * u)
-        if k == "rayleigh":
-            return self.p("sd") * np.sqrt(-2.0 * np.log1p(-u))
-        if k == "phase":
-            return 2.0 * math.pi * u
         raise AssertionError(k)  # pragma: no cover
 
     def support(self) -> tuple[float, float]:
@@ -211,6 +204,25 @@ class Distribution:
 _ELEMENTWISE = ("normal", "uniform", "halfnormal", "rayleigh", "phase")
 
 
+def _elementwise_ppf(kind: str, u: np.ndarray, par: Callable[[str], Any]) -> np.ndarray:
+    """The inverse CDF of an elementwise ``kind`` at clipped variates ``u``, its
+    parameters ``par(name)``: scalars (one column, :meth:`Distribution.ppf`) or row
+    vectors broadcast over the columns of ``u`` (:func:`ppf_columns`), the same
+    operations on every element either way."""
+    if kind == "normal":
+        return par("mean") + par("sd") * special.ndtri(u)
+    if kind == "uniform":
+        lo, hi = par("low"), par("high")
+        return lo + (hi - lo) * u
+    if kind == "halfnormal":
+        return par("sd") * special.ndtri(0.5 + 0.5 * u)
+    if kind == "rayleigh":
+        return par("sd") * np.sqrt(-2.0 * np.log1p(-u))
+    if kind == "phase":
+        return 2.0 * math.pi * u
+    raise AssertionError(kind)  # pragma: no cover
+
+
 def ppf_columns(
     dists: tuple[Distribution, ...] | list[Distribution], U: np.ndarray, columns: tuple[int, ...]
 ) -> np.ndarray:
@@ -236,16 +248,5 @@ def ppf_columns(
         def par(name: str, idx: list[int] = idx) -> np.ndarray:
             return np.array([dists[j].p(name) for j in idx], dtype=np.float64)
 
-        if kind == "normal":
-            x = par("mean") + par("sd") * special.ndtri(u)
-        elif kind == "uniform":
-            lo, hi = par("low"), par("high")
-            x = lo + (hi - lo) * u
-        elif kind == "halfnormal":
-            x = par("sd") * special.ndtri(0.5 + 0.5 * u)
-        elif kind == "rayleigh":
-            x = par("sd") * np.sqrt(-2.0 * np.log1p(-u))
-        else:  # phase
-            x = 2.0 * math.pi * u
-        out[:, idx] = x
+        out[:, idx] = _elementwise_ppf(kind, u, par)
     return out
