@@ -449,20 +449,21 @@ def _history_row(y: np.ndarray, out: RhsOut, hidx: np.ndarray) -> np.ndarray:
 HISTORY_WIDTH = N_STATE + N_MESH + 2
 
 
+#: DOF -> its column among the integrated deflections (STATE_W holds W_DOFS in order)
+_W_COLUMN = {int(d): j for j, d in enumerate(W_DOFS)}
+
+
 def _histories_from_rows(
     rows: np.ndarray, t: np.ndarray, model: Model, prep: Prepared, hidx: np.ndarray
 ) -> dict[str, np.ndarray]:
     """Turn raw records (k, T, 163) into the named channels of docs/contracts.md."""
     y = rows[..., :N_STATE]
-    w = y[..., STATE_W]  # the integrated DOFs W_DOFS (every one but the rotor's rotation)
-    column = {int(d): j for j, d in enumerate(W_DOFS)}
+    w = y[..., STATE_W]  # the integrated DOFs, W_DOFS (every one but the rotor's rotation)
     out: dict[str, np.ndarray] = {}
     for s in (3, 4):
         for body in ("s", "r", "c"):
             for axis in (0, 1):
-                d = dof(f"{body}{s}", axis)
-                name = f"{'xy'[axis]}_{body}{s}"
-                out[name] = w[..., column[d]] if d in column else np.zeros(w.shape[:2])
+                out[f"{'xy'[axis]}_{body}{s}"] = w[..., _W_COLUMN[dof(f"{body}{s}", axis)]]
     out["mesh_force"] = rows[..., N_STATE : N_STATE + N_MESH]
     out["torque_em"] = rows[..., N_STATE + N_MESH]
     out["torque_drum"] = rows[..., N_STATE + N_MESH + 1]
